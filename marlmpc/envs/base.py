@@ -1,0 +1,120 @@
+"""The multi-agent environment contract that MAPPO, evaluation and the CLI rely on.
+
+Every environment is a small object holding only settings fixed when it is built (number
+of worlds, config); all that changes over time lives in a pytree ``state`` that the pure,
+jittable ``reset`` / ``step`` functions take and return. Agent-keyed dicts follow JaxMARL:
+
+``obs, state = env.reset(key)``
+    ``obs[agent]``: (n_worlds, obs_dim[agent]) float32.
+``obs, state, rewards, dones, infos = env.step(key, state, actions)``
+    ``actions[agent]``: (n_worlds, act_dim[agent]) in [-1, 1].
+    ``rewards[agent]``: (n_worlds,); ``dones[agent]``: (n_worlds,) bool, true once the
+    agent is inactive (dead) or its world's episode ended this step; ``dones["__all__"]``:
+    (n_worlds,) episode ended this step. Worlds whose episode ended are reset inside
+    ``step``: the returned ``obs`` and ``state`` already belong to the next episode.
+    ``infos`` (all arrays with leading axis n_worlds):
+      ``episode_done`` (bool), ``terminated`` (ended by an event, bool), ``truncated``
+      (ended by the time limit, bool), ``success`` (the env's success flag: evader win or
+      landing, bool), ``alive`` {agent: bool, before the reset}, ``mpc_state``
+      {agent: (n_worlds, nx)} of the *returned* state, ``final_global_state``
+      (n_worlds, state_dim) before the reset (for bootstrapping at time limits),
+      ``episode_return`` {agent: float}, ``episode_length`` (int), ``level`` (int) and
+      one entry per reward term ``reward_terms`` {name: (n_worlds,)}.
+``env.global_state(state)``: (n_worlds, state_dim), the centralized critic's input.
+``env.mpc_state(state)``: {agent: (n_worlds, nx)}, the state the agent's MPC model starts
+    from (drone: 12-D [p, rpy, v, rpy rates]; rover: 6-D [x, y, theta, vx, vy, omega]).
+``env.set_level(state, k)``: the same state at curriculum level ``k`` (1-based); level
+    parameters are data, so this never recompiles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+Array = Any
+PyTree = Any
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """What a learner needs to know about one agent, fixed when the env is built.
+
+    Attributes:
+        obs_dim: length of the agent's observation vector.
+        act_dim: length of its action vector (normalized to [-1, 1]).
+        action_low: physical value that action -1 maps to, per component (tuple, act_dim).
+        action_high: physical value that action +1 maps to (tuple, act_dim).
+        mpc_model: name of the MPC model that fits this agent ("quadrotor" or "rover").
+        mpc_state_dim: length of ``env.mpc_state(state)[agent]``.
+    """
+
+    obs_dim: int
+    act_dim: int
+    action_low: tuple[float, ...]
+    action_high: tuple[float, ...]
+    mpc_model: str
+    mpc_state_dim: int
+
+
+class MultiAgentEnv(Protocol):
+    """Structural type of every registered environment (see the module docstring)."""
+
+    n_worlds: int
+    agents: tuple[str, ...]
+    specs: dict[str, AgentSpec]
+    # Groups of agents that share one actor (parameter sharing); each agent in one group.
+    policy_groups: tuple[tuple[str, ...], ...]
+    state_dim: int
+    n_levels: int
+    success_threshold: float  # curriculum advances at this success rate
+
+    @property
+    def obs_dim(self) -> dict[str, int]: ...
+
+    @property
+    def act_dim(self) -> dict[str, int]: ...
+
+    def reset(self, key: Array) -> tuple[dict[str, Array], PyTree]: ...
+
+    def step(
+        self, key: Array, state: PyTree, actions: dict[str, Array]
+    ) -> tuple[dict[str, Array], PyTree, dict[str, Array], dict[str, Array], dict[str, Any]]: ...
+
+    def global_state(self, state: PyTree) -> Array: ...
+
+    def mpc_state(self, state: PyTree) -> dict[str, Array]: ...
+
+    def set_level(self, state: PyTree, level: int | Array) -> PyTree: ...
+
+
+_REGISTRY: dict[str, Callable[..., MultiAgentEnv]] = {}
+
+
+def register(name: str) -> Callable[[Callable[..., MultiAgentEnv]], Callable[..., MultiAgentEnv]]:
+    """Class or factory decorator that makes ``make(name, ...)`` build it."""
+
+    def deco(factory: Callable[..., MultiAgentEnv]) -> Callable[..., MultiAgentEnv]:
+        if name in _REGISTRY:
+            raise ValueError(f"environment {name!r} is registered twice")
+        _REGISTRY[name] = factory
+        return factory
+
+    return deco
+
+
+def registered() -> tuple[str, ...]:
+    """Names ``make`` accepts, sorted."""
+    return tuple(sorted(_REGISTRY))
+
+
+def make(name: str, **overrides: Any) -> MultiAgentEnv:
+    """Build a registered environment; ``overrides`` are keyword fields of its config.
+
+    Raises:
+        KeyError: ``name`` is not registered (the message lists the known names).
+    """
+    if name not in _REGISTRY:
+        raise KeyError(f"unknown environment {name!r}; known: {', '.join(registered())}")
+    return _REGISTRY[name](**overrides)

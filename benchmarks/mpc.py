@@ -1,0 +1,143 @@
+"""MPC layer speed next to a 2x256 MLP actor, measured in the same process.
+
+For both models, batch 1 / 256 / 4096 (``--quick``: 1 and 256), float32 and float64:
+forward (solve, first control) and forward+backward (gradient of a scalar of u0 with
+respect to every cost field and x0) times, the MLP's at the same batch and dtype, their
+ratios and the JIT compile times. Run with ``python benchmarks/mpc.py`` or
+``marlmpc bench mpc``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from marlmpc.dynamics import quadrotor
+from marlmpc.mpc import LSCost, quadrotor_ocp, rover_ocp, solve
+
+OBS_DIM = 64
+
+
+def _problems(kind: str, batch: int, dtype):
+    rng = np.random.default_rng(0)
+    if kind == "rover":
+        ocp, u_mid, u_span = rover_ocp(), np.zeros(3), np.array([1.4, 1.4, 7.0])
+    else:
+        hover = quadrotor.hover_thrust(quadrotor.so_rpy_params())
+        ocp, u_mid, u_span = (
+            quadrotor_ocp(),
+            np.array([0, 0, 0, hover]),
+            np.array([0.7, 0.7, 3, 0.4]),
+        )
+    nx, nu, N = ocp.nx, ocp.nu, ocp.horizon
+    x0 = rng.uniform(-0.5, 0.5, (batch, nx))
+    xr = x0[:, None] + rng.normal(size=(batch, N, nx)) * 0.2
+    ur = u_mid + rng.uniform(-1, 1, (batch, N, nu)) * u_span
+    yref = np.concatenate([xr, ur], axis=2)
+    W = 10.0 ** rng.uniform(-2, 2, (batch, N, nx + nu))
+    cost = LSCost(
+        jnp.asarray(yref, dtype),
+        jnp.asarray(W, dtype),
+        jnp.asarray(x0 + 0.1, dtype),
+        jnp.asarray(10.0 ** rng.uniform(-2, 2, (batch, nx)), dtype),
+    )
+    return ocp, jnp.asarray(x0, dtype), cost
+
+
+def _mlp(batch: int, nu: int, dtype):
+    rng = np.random.default_rng(1)
+    sizes = [OBS_DIM, 256, 256, nu]
+    params = [
+        (jnp.asarray(rng.normal(size=(a, b)) / np.sqrt(a), dtype), jnp.zeros(b, dtype))
+        for a, b in zip(sizes[:-1], sizes[1:], strict=True)
+    ]
+    obs = jnp.asarray(rng.normal(size=(batch, OBS_DIM)), dtype)
+
+    def forward(p, o):
+        for i, (w, b) in enumerate(p):
+            o = o @ w + b
+            if i < len(p) - 1:
+                o = jax.nn.relu(o)
+        return o
+
+    return forward, params, obs
+
+
+def _time(fn, *args, repeats: int) -> tuple[float, float]:
+    """(compile + first call s, median call ms)."""
+    start = time.perf_counter()
+    jax.block_until_ready(fn(*args))
+    compile_s = time.perf_counter() - start
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - start)
+    return compile_s, 1e3 * float(np.median(times))
+
+
+def bench(kind: str, batch: int, dtype_name: str, repeats: int) -> dict:
+    with jax.enable_x64(dtype_name == "float64"):
+        dtype = jnp.dtype(dtype_name)
+        ocp, x0, cost = _problems(kind, batch, dtype)
+        fwd = jax.jit(lambda x, c: solve(ocp, x, c).u[:, 0])
+        grad = jax.jit(
+            jax.grad(lambda c, x: jnp.sum(solve(ocp, x, c).u[:, 0] ** 2), argnums=(0, 1))
+        )
+        mlp, params, obs = _mlp(batch, ocp.nu, dtype)
+        mlp_fwd = jax.jit(mlp)
+        mlp_grad = jax.jit(jax.grad(lambda p, o: jnp.sum(mlp(p, o) ** 2)))
+        c_f, t_f = _time(fwd, x0, cost, repeats=repeats)
+        c_b, t_b = _time(grad, cost, x0, repeats=repeats)
+        _, m_f = _time(mlp_fwd, params, obs, repeats=repeats)
+        _, m_b = _time(mlp_grad, params, obs, repeats=repeats)
+        conv = float(jnp.mean(solve(ocp, x0, cost).converged))
+    return dict(
+        kind=kind,
+        batch=batch,
+        dtype=dtype_name,
+        fwd=t_f,
+        fwdbwd=t_b,
+        mlp_fwd=m_f,
+        mlp_fwdbwd=m_b,
+        compile_fwd=c_f,
+        compile_fwdbwd=c_b,
+        converged=conv,
+    )
+
+
+def main(quick: bool = False, repeats: int = 20) -> list[dict]:
+    """Run the benchmark and print its table; returns the rows."""
+    batches = (1, 256) if quick else (1, 256, 4096)
+    header = (
+        f"{'model':<10}{'batch':>6} {'dtype':<8}{'fwd ms':>9}{'f+b ms':>9}{'MLP fwd':>9}"
+        f"{'MLP f+b':>9}{'fwd x':>8}{'f+b x':>8}{'fwd/agent ms':>13}{'jit fwd s':>10}"
+        f"{'jit f+b s':>10}{'conv':>6}"
+    )
+    print(header)
+    rows = []
+    for kind in ("rover", "quadrotor"):
+        for dtype in ("float32", "float64"):
+            for batch in batches:
+                r = bench(kind, batch, dtype, repeats if batch < 4096 else max(3, repeats // 5))
+                rows.append(r)
+                print(
+                    f"{kind:<10}{batch:>6} {dtype:<8}{r['fwd']:>9.3f}{r['fwdbwd']:>9.3f}"
+                    f"{r['mlp_fwd']:>9.3f}{r['mlp_fwdbwd']:>9.3f}{r['fwd'] / r['mlp_fwd']:>8.1f}"
+                    f"{r['fwdbwd'] / r['mlp_fwdbwd']:>8.1f}{r['fwd'] / batch:>13.4f}"
+                    f"{r['compile_fwd']:>10.1f}{r['compile_fwdbwd']:>10.1f}{r['converged']:>6.2f}",
+                    flush=True,
+                )
+    return rows
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="skip batch 4096")
+    parser.add_argument("--repeats", type=int, default=20, help="timed calls per entry")
+    args = parser.parse_args()
+    main(quick=args.quick, repeats=args.repeats)

@@ -1,0 +1,171 @@
+"""RK4 discretization and the condensed (single-shooting) problem of one OCP instance.
+
+Everything here acts on one problem (no batch axis) and is vmapped by the callers. The
+decision variable is the scaled control vector v (n = N nu,), with U = center + half * v,
+so the input box becomes -1 <= v <= 1 for every entry.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from marlmpc.mpc.ocp import OCP
+
+
+@struct.dataclass
+class Params:
+    """One problem's data, stage-wise, in the solver dtype.
+
+    Attributes:
+        x0: (nx,) initial state.
+        yref: (N, ny) stage references of [x, u].
+        W: (N, ny) stage weights.
+        yref_N: (nx,) terminal reference.
+        W_N: (nx,) terminal weights.
+    """
+
+    x0: jax.Array
+    yref: jax.Array
+    W: jax.Array
+    yref_N: jax.Array
+    W_N: jax.Array
+
+
+def rk4_step(ocp: OCP, x: jax.Array, u: jax.Array) -> jax.Array:
+    """One RK4 step of ocp.dynamics over ocp.dt: (nx,), (nu,) -> (nx,)."""
+    f, h = ocp.dynamics, ocp.dt
+    k1 = f(x, u)
+    k2 = f(x + 0.5 * h * k1, u)
+    k3 = f(x + 0.5 * h * k2, u)
+    k4 = f(x + h * k3, u)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def rollout(ocp: OCP, x0: jax.Array, u: jax.Array) -> jax.Array:
+    """States (N+1, nx) from x0 (nx,) under controls u (N, nu)."""
+    xs = [x0]
+    for k in range(ocp.horizon):
+        xs.append(rk4_step(ocp, xs[-1], u[k]))
+    return jnp.stack(xs)
+
+
+def scaling(ocp: OCP, dtype) -> tuple[jax.Array, jax.Array]:
+    """(center, half), each (n,): U_flat = center + half * v maps the box onto [-1, 1]^n."""
+    center = np.tile(0.5 * (ocp.u_upper + ocp.u_lower), ocp.horizon)
+    half = np.tile(0.5 * (ocp.u_upper - ocp.u_lower), ocp.horizon)
+    return jnp.asarray(center, dtype), jnp.asarray(half, dtype)
+
+
+def controls(ocp: OCP, v: jax.Array) -> jax.Array:
+    """Controls (N, nu) from the scaled vector v (n,)."""
+    center, half = scaling(ocp, v.dtype)
+    return (center + half * v).reshape(ocp.horizon, ocp.nu)
+
+
+def _linear_rows(ocp: OCP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Finite one-sided rows a x + b u <= c of lg <= C x + D u <= ug, each row normalized."""
+    if ocp.C is None:
+        return np.zeros((0, ocp.nx)), np.zeros((0, ocp.nu)), np.zeros(0), np.zeros(0)
+    up = np.isfinite(ocp.ug)
+    lo = np.isfinite(ocp.lg)
+    a = np.concatenate([ocp.C[up], -ocp.C[lo]])
+    b = np.concatenate([ocp.D[up], -ocp.D[lo]])
+    c = np.concatenate([ocp.ug[up], -ocp.lg[lo]])
+    norm = np.linalg.norm(np.concatenate([a, b], axis=1), axis=1)
+    norm = np.where(norm > 0, norm, 1.0)
+    return a / norm[:, None], b / norm[:, None], c / norm, norm
+
+
+def n_general(ocp: OCP) -> int:
+    """Number of general (non-box) inequality rows over the horizon."""
+    nlin = _linear_rows(ocp)[0].shape[0]
+    nh = 0
+    if ocp.h is not None:
+        probe = jax.eval_shape(ocp.h, jnp.zeros(ocp.nx), jnp.zeros(ocp.nu))
+        if len(probe.shape) != 1:
+            raise ValueError(f"h(x, u) must return a vector (nh,), got shape {probe.shape}")
+        nh = probe.shape[0]
+    return ocp.horizon * (nlin + nh)
+
+
+def general_constraints(ocp: OCP, xs: jax.Array, u: jax.Array) -> jax.Array:
+    """General inequality values (m,), feasible where <= 0, from xs (N+1, nx), u (N, nu)."""
+    a, b, c, _ = _linear_rows(ocp)
+    dt = u.dtype
+    parts = []
+    if a.shape[0]:
+        lin = xs[:-1] @ jnp.asarray(a.T, dt) + u @ jnp.asarray(b.T, dt) - jnp.asarray(c, dt)
+        parts.append(lin)
+    if ocp.h is not None:
+        parts.append(jax.vmap(ocp.h)(xs[:-1], u))
+    if not parts:
+        return jnp.zeros((0,), dt)
+    return jnp.concatenate(parts, axis=1).reshape(-1)
+
+
+def constant_jacobian(ocp: OCP) -> np.ndarray | None:
+    """(m, n) Jacobian of the general constraints in v when they are linear in u alone."""
+    a, b, _, _ = _linear_rows(ocp)
+    if ocp.h is not None or (a.size and np.any(a != 0)):
+        return None
+    half = np.tile(0.5 * (ocp.u_upper - ocp.u_lower), ocp.horizon)
+    n_lin = b.shape[0]
+    jac = np.zeros((ocp.horizon * n_lin, ocp.n_controls))
+    for k in range(ocp.horizon):
+        jac[k * n_lin : (k + 1) * n_lin, k * ocp.nu : (k + 1) * ocp.nu] = b
+    return jac * half[None, :]
+
+
+def objective(ocp: OCP, v: jax.Array, p: Params) -> jax.Array:
+    """Exact cost (scalar) of the scaled controls v (n,)."""
+    u = controls(ocp, v)
+    xs = rollout(ocp, p.x0, u)
+    y = jnp.concatenate([xs[:-1], u], axis=1)
+    stage = 0.5 * jnp.sum(p.W * (y - p.yref) ** 2)
+    return stage + 0.5 * jnp.sum(p.W_N * (xs[-1] - p.yref_N) ** 2)
+
+
+def constraints(ocp: OCP, v: jax.Array, p: Params) -> jax.Array:
+    """General inequality values (m,) at the scaled controls v (n,)."""
+    u = controls(ocp, v)
+    return general_constraints(ocp, rollout(ocp, p.x0, u), u)
+
+
+def gauss_newton(ocp: OCP, v: jax.Array, p: Params):
+    """Gauss-Newton model at v: (gradient (n,), Hessian (n, n), constraints g (m,), G (m, n)).
+
+    The gradient is exact; the Hessian drops second derivatives of the dynamics and of h.
+    """
+    nx, N = ocp.nx, ocp.horizon
+    _, half = scaling(ocp, v.dtype)
+    jac_g = constant_jacobian(ocp)
+
+    def outputs(w):
+        u = controls(ocp, w)
+        xs = rollout(ocp, p.x0, u)
+        g = general_constraints(ocp, xs, u) if jac_g is None else jnp.zeros((0,), w.dtype)
+        return jnp.concatenate([xs[1:].reshape(-1), g])
+
+    out, lin = jax.linearize(outputs, v)
+    jac = jax.vmap(lin, in_axes=1, out_axes=1)(jnp.eye(v.shape[0], dtype=v.dtype))
+    n_x = N * nx
+    xs_next = out[:n_x].reshape(N, nx)
+    jx = jac[:n_x]
+    u = controls(ocp, v)
+    # State weights of x_1..x_N: stage weights k = 1..N-1, then the terminal ones.
+    wx = jnp.concatenate([p.W[1:, :nx], p.W_N[None]], axis=0).reshape(-1)
+    xr = jnp.concatenate([p.yref[1:, :nx], p.yref_N[None]], axis=0).reshape(-1)
+    wu = p.W[:, nx:].reshape(-1) * half**2
+    ex = xs_next.reshape(-1) - xr
+    eu = (u - p.yref[:, nx:]).reshape(-1)
+    grad = jx.T @ (wx * ex) + p.W[:, nx:].reshape(-1) * eu * half
+    hess = (jx.T * wx) @ jx + jnp.diag(wu)
+    if jac_g is None:
+        g, G = out[n_x:], jac[n_x:]
+    else:
+        G = jnp.asarray(jac_g, v.dtype)
+        g = general_constraints(ocp, jnp.concatenate([p.x0[None], xs_next]), u)
+    return grad, hess, g, G

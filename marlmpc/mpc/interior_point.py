@@ -1,0 +1,230 @@
+"""Batched primal-dual interior-point method on the condensed NLP (forward solve).
+
+Each of at most ``settings.iterations`` iterations relinearizes the dynamics and
+constraints at the current controls (a Gauss-Newton SQP step whose QP gets a single
+Mehrotra predictor-corrector step), so the barrier and the linearization converge together.
+Problems whose KKT residual is below the tolerance are frozen: letting them run on drives
+z/s to ~1e14 and breaks the factorization (REFERENCE.md, MPC spike). Every array carries
+an explicit batch axis B.
+
+Constraint layout (M = 2n + m rows, all ``g(v) + s = 0, s >= 0``): v - 1 (n), -1 - v (n),
+then the m general rows of ``condense.general_constraints``.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from marlmpc.mpc import condense, linalg
+from marlmpc.mpc.ocp import OCP, SolverSettings
+
+
+@struct.dataclass
+class Iterate:
+    """Interior-point iterate of B problems.
+
+    Attributes:
+        v: (B, n) scaled controls.
+        s: (B, M) slacks, > 0.
+        z: (B, M) multipliers of the scaled objective, > 0.
+        done: (B,) bool, frozen because converged.
+        iterations: (B,) int32, iterations taken while not frozen.
+        kkt: (B,) KKT residual at v.
+    """
+
+    v: jax.Array
+    s: jax.Array
+    z: jax.Array
+    done: jax.Array
+    iterations: jax.Array
+    kkt: jax.Array
+
+
+def _caps(dtype) -> tuple[float, float, float, float, float]:
+    """(sigma cap of box rows, of general rows, pivot floor, s/z floor, slack floor kappa).
+
+    The barrier target of row i never drops below kappa z_i, so active slacks stay near
+    kappa: driving them to zero makes z/s overflow the factorization, and in float32 the
+    primal residual v - 1 + s is rounded to ~1e-7, which must stay small next to s. General rows are
+    not axis-aligned, so their stiffness swamps the free-direction curvature in the
+    Cholesky factor sooner, most of all in float32: they get a lower cap.
+    """
+    if jnp.dtype(dtype) == jnp.float64:
+        return 1e10, 1e10, 1e-13, 1e-30, 1e-13
+    return 1e7, 1e7, 1e-6, 1e-20, 2e-6
+
+
+class _Rows:
+    """Products with the stacked constraint Jacobian [I; -I; G] of B problems."""
+
+    def __init__(self, G: jax.Array, n: int):
+        self.G, self.n = G, n
+
+    def mul(self, d: jax.Array) -> jax.Array:  # (B, n) -> (B, M)
+        gd = (
+            jnp.einsum("mn,bn->bm", self.G, d)
+            if self.G.ndim == 2
+            else jnp.einsum("bmn,bn->bm", self.G, d)
+        )
+        return jnp.concatenate([d, -d, gd], axis=1)
+
+    def tmul(self, w: jax.Array) -> jax.Array:  # (B, M) -> (B, n)
+        n = self.n
+        wg = w[:, 2 * n :]
+        gw = (
+            jnp.einsum("mn,bm->bn", self.G, wg)
+            if self.G.ndim == 2
+            else jnp.einsum("bmn,bm->bn", self.G, wg)
+        )
+        return w[:, :n] - w[:, n : 2 * n] + gw
+
+    def gram(self, sigma: jax.Array) -> jax.Array:  # (B, M) -> (B, n, n): [I;-I;G]^T diag G..
+        n = self.n
+        box = sigma[:, :n] + sigma[:, n : 2 * n]
+        sg = sigma[:, 2 * n :]
+        if self.G.ndim == 2:
+            gram = jnp.einsum("mi,bm,mj->bij", self.G, sg, self.G)
+        else:
+            gram = jnp.einsum("bmi,bm,bmj->bij", self.G, sg, self.G)
+        return gram + box[:, :, None] * jnp.eye(n, dtype=sigma.dtype)
+
+
+def model(ocp: OCP, v: jax.Array, params: condense.Params, scale: jax.Array):
+    """Scaled Gauss-Newton model of B problems: q (B, n), H (B, n, n), g (B, M), rows."""
+    q, H, g, G = jax.vmap(lambda vi, pi: condense.gauss_newton(ocp, vi, pi))(v, params)
+    if condense.constant_jacobian(ocp) is not None:
+        G = G[0]
+    g_all = jnp.concatenate([v - 1.0, -1.0 - v, g], axis=1)
+    return scale[:, None] * q, scale[:, None, None] * H, g_all, _Rows(G, v.shape[1])
+
+
+def kkt_residual(q, rows: _Rows, g, s, z) -> jax.Array:
+    """max(stationarity, primal residual, complementarity) of the scaled problem, (B,).
+
+    Absolute, not relative to |q|: the scaled Hessian's largest entry is one, so the
+    stationarity residual bounds the control error times the smallest curvature.
+    """
+    r_d = q + rows.tmul(z)
+    stat = jnp.max(jnp.abs(r_d), axis=1)
+    prim = jnp.max(jnp.abs(g + s), axis=1)
+    # min(s, z), not s z: with small multipliers a small product still leaves the slack
+    # of a bound that should be active far from zero.
+    comp = jnp.max(jnp.minimum(s, z), axis=1)
+    return jnp.maximum(stat, jnp.maximum(prim, comp))
+
+
+def _max_step(x: jax.Array, dx: jax.Array) -> jax.Array:
+    """Largest a in [0, 1] with x + a dx >= 0, per problem (B,)."""
+    ratio = jnp.where(dx < 0, -x / jnp.where(dx < 0, dx, -1.0), jnp.inf)
+    return jnp.minimum(1.0, jnp.min(ratio, axis=1))
+
+
+def newton_step(q, H, g, rows: _Rows, s, z, dtype):
+    """One Mehrotra predictor-corrector step (dv, ds, dz, step length) of the QP model."""
+    cap_box, cap_gen, pivot_floor, _, mu_min = _caps(dtype)  # mu_min: kappa
+    n2 = 2 * q.shape[1]
+    sigma_cap = jnp.where(jnp.arange(s.shape[1]) < n2, cap_box, cap_gen)
+    r_d = q + rows.tmul(z)
+    r_p = g + s
+    sigma = jnp.clip(z / s, 0.0, sigma_cap)
+    factor = linalg.cholesky(H + rows.gram(sigma), pivot_floor)
+
+    def direction(r_c):
+        rhs = -r_d - rows.tmul((z * r_p - r_c) / s)
+        dv = linalg.cho_solve(factor, rhs)
+        g_dv = rows.mul(dv)
+        ds = -r_p - g_dv
+        # The same (capped) sigma as in the factorization keeps dz consistent with dv.
+        dz = (z * r_p - r_c) / s + sigma * g_dv
+        return dv, ds, dz
+
+    dv, ds, dz = direction(s * z)
+    alpha = jnp.minimum(_max_step(s, ds), _max_step(z, dz))[:, None]
+    mu = jnp.mean(s * z, axis=1, keepdims=True)
+    mu_aff = jnp.mean((s + alpha * ds) * (z + alpha * dz), axis=1, keepdims=True)
+    centering = (
+        jnp.clip(mu_aff / jnp.maximum(mu, 1e-300 if dtype == jnp.float64 else 1e-30), 0.0, 1.0) ** 3
+    )
+    # Per-row barrier floor kappa z_i: active slacks settle near kappa instead of zero.
+    dv, ds, dz = direction(s * z + ds * dz - jnp.maximum(centering * mu, mu_min * z))
+    alpha = 0.99 * jnp.minimum(_max_step(s, ds), _max_step(z, dz))
+    return dv, ds, dz, alpha
+
+
+def initial_iterate(ocp: OCP, v0: jax.Array, params: condense.Params, scale: jax.Array) -> Iterate:
+    """Slacks max(-g, 0.1) and unit multipliers at the starting controls v0 (B, n)."""
+    _, _, g, _ = model(ocp, v0, params, scale)
+    s = jnp.maximum(-g, 0.1)
+    z = jnp.ones_like(s)
+    B = v0.shape[0]
+    return Iterate(
+        v=v0,
+        s=s,
+        z=z,
+        done=jnp.zeros((B,), bool),
+        iterations=jnp.zeros((B,), jnp.int32),
+        kkt=jnp.full((B,), jnp.inf, v0.dtype),
+    )
+
+
+def objective_scale(ocp: OCP, v0: jax.Array, params: condense.Params) -> jax.Array:
+    """Per-problem factor (B,) making the largest Gauss-Newton Hessian entry one."""
+    ones = jnp.ones((v0.shape[0],), v0.dtype)
+    _, H, _, _ = model(ocp, v0, params, ones)
+    top = jnp.max(jnp.abs(jnp.diagonal(H, axis1=1, axis2=2)), axis=1)
+    return jax.lax.stop_gradient(1.0 / jnp.clip(top, 1e-8, 1e8))
+
+
+def run(ocp: OCP, v0: jax.Array, params: condense.Params, settings: SolverSettings):
+    """Solve B problems from v0 (B, n): returns the final Iterate and the objective scale."""
+    dtype = v0.dtype
+    tol = settings.tolerance(dtype)
+    step_tol = settings.step_tolerance(dtype)
+    floor = _caps(dtype)[3]
+    scale = objective_scale(ocp, v0, params)
+    it0 = initial_iterate(ocp, v0, params, scale)
+
+    def body(carry):
+        it, k = carry
+        q, H, g, rows = model(ocp, it.v, params, scale)
+        kkt = kkt_residual(q, rows, g, it.s, it.z)
+        dv, ds, dz, alpha = newton_step(q, H, g, rows, it.s, it.z, dtype)
+        # Small residuals alone are not enough: on flat, weakly active problems the
+        # iterate can still be far off; the Newton step estimates that distance.
+        done = it.done | ((kkt <= tol) & (jnp.max(jnp.abs(dv), axis=1) <= step_tol))
+        a = jnp.where(done, 0.0, alpha)[:, None]
+        new = Iterate(
+            v=it.v + a * dv,
+            s=jnp.maximum(it.s + a * ds, floor),
+            z=jnp.maximum(it.z + a * dz, floor),
+            done=done,
+            iterations=it.iterations + (~done).astype(jnp.int32),
+            kkt=kkt,
+        )
+        finite = jnp.all(jnp.isfinite(new.v), 1) & jnp.all(jnp.isfinite(new.s * new.z), 1)
+        keep = lambda old, upd: jnp.where(  # noqa: E731
+            (finite & ~done).reshape((-1,) + (1,) * (old.ndim - 1)), upd, old
+        )
+        new = Iterate(
+            v=keep(it.v, new.v),
+            s=keep(it.s, new.s),
+            z=keep(it.z, new.z),
+            done=done | ~finite,
+            iterations=new.iterations,
+            kkt=jnp.where(finite, kkt, jnp.inf),
+        )
+        return new, k + 1
+
+    # At most settings.iterations steps; the loop ends early once every problem is frozen
+    # (under an outer vmap it runs to the slowest problem).
+    def cond(carry):
+        it, k = carry
+        return (k < settings.iterations) & ~jnp.all(it.done)
+
+    it, _ = jax.lax.while_loop(cond, body, (it0, jnp.asarray(0, jnp.int32)))
+    q, _, g, rows = model(ocp, it.v, params, scale)
+    kkt = kkt_residual(q, rows, g, it.s, it.z)
+    kkt = jnp.where(jnp.isfinite(kkt), kkt, jnp.inf)
+    return it.replace(kkt=kkt, done=it.done & (kkt <= tol)), scale

@@ -1,0 +1,170 @@
+"""Problem, cost, settings and solution types of the MPC layer.
+
+The optimal control problem over the horizon N with controls u_0..u_{N-1} is
+
+    min  0.5 sum_{k<N} ||y_k - yref_k||^2_{W_k} + 0.5 ||x_N - yref_N||^2_{W_N}
+    s.t. x_{k+1} = RK4(f, x_k, u_k, dt),  x_0 given,
+         u_lower <= u_k <= u_upper,  lg <= C x_k + D u_k <= ug,  h(x_k, u_k) <= 0  (k < N),
+
+with y_k = [x_k, u_k] and diagonal weights.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+Dynamics = Callable[[jax.Array, jax.Array], jax.Array]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class OCP:
+    """A discretized optimal control problem; hashed by identity (a static jit argument).
+
+    Attributes:
+        dynamics: continuous dynamics f(x (nx,), u (nu,)) -> xdot (nx,), JAX-traceable.
+        nx: state dimension.
+        nu: control dimension.
+        dt: RK4 step in s.
+        horizon: N, number of control stages.
+        u_lower: (nu,) finite lower input bounds.
+        u_upper: (nu,) finite upper input bounds, > u_lower.
+        C: (ng, nx) state part of the linear constraints, or None.
+        D: (ng, nu) input part of the linear constraints, or None.
+        lg: (ng,) lower bounds of C x + D u (entries may be -inf), or None.
+        ug: (ng,) upper bounds of C x + D u (entries may be +inf), or None.
+        h: nonlinear constraints h(x (nx,), u (nu,)) -> (nh,), feasible where <= 0, or None.
+    """
+
+    dynamics: Dynamics
+    nx: int
+    nu: int
+    dt: float
+    horizon: int
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+    C: np.ndarray | None = None
+    D: np.ndarray | None = None
+    lg: np.ndarray | None = None
+    ug: np.ndarray | None = None
+    h: Callable[[jax.Array, jax.Array], jax.Array] | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        if self.nx < 1 or self.nu < 1 or self.horizon < 1:
+            raise ValueError(
+                f"nx, nu, horizon must be >= 1, got {self.nx}, {self.nu}, {self.horizon}"
+            )
+        if not self.dt > 0:
+            raise ValueError(f"dt must be positive, got {self.dt}")
+        lo = np.asarray(self.u_lower, np.float64).reshape(-1)
+        hi = np.asarray(self.u_upper, np.float64).reshape(-1)
+        if lo.shape != (self.nu,) or hi.shape != (self.nu,):
+            raise ValueError(
+                f"u_lower/u_upper must have shape ({self.nu},), got {lo.shape}, {hi.shape}"
+            )
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
+            raise ValueError(f"input bounds must be finite with u_upper > u_lower: {lo}, {hi}")
+        set_(self, "u_lower", lo)
+        set_(self, "u_upper", hi)
+        given = [m is not None for m in (self.C, self.D, self.lg, self.ug)]
+        if any(given):
+            ng = None
+            for name in ("C", "D", "lg", "ug"):
+                if getattr(self, name) is not None:
+                    ng = np.asarray(getattr(self, name)).shape[0]
+                    break
+            C = np.zeros((ng, self.nx)) if self.C is None else np.asarray(self.C, np.float64)
+            D = np.zeros((ng, self.nu)) if self.D is None else np.asarray(self.D, np.float64)
+            lg = np.full(ng, -np.inf) if self.lg is None else np.asarray(self.lg, np.float64)
+            ug = np.full(ng, np.inf) if self.ug is None else np.asarray(self.ug, np.float64)
+            if C.shape != (ng, self.nx) or D.shape != (ng, self.nu):
+                raise ValueError(f"C, D must have shapes ({ng}, {self.nx}), ({ng}, {self.nu})")
+            if lg.shape != (ng,) or ug.shape != (ng,) or np.any(lg > ug):
+                raise ValueError(f"lg, ug must have shape ({ng},) with lg <= ug")
+            for name, val in (("C", C), ("D", D), ("lg", lg), ("ug", ug)):
+                set_(self, name, val)
+
+    @property
+    def n_controls(self) -> int:
+        """N * nu, the number of decision variables of the condensed problem."""
+        return self.horizon * self.nu
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverSettings:
+    """Fixed solver settings (static under jit).
+
+    Attributes:
+        iterations: most interior-point iterations, each relinearizing the dynamics and
+            constraints (a static bound, so the solver is jittable and vmappable; the loop
+            stops early once every problem of the batch has converged).
+        tol: KKT tolerance (scaled problem); None picks 1e-8 (float64) or 1e-5 (float32).
+        step_tol: bound on the Newton step (scaled controls, box = [-1, 1]); None picks
+            1e-8 (float64) or 1e-4 (float32). A problem converges, and stops being
+            updated, once both hold.
+        backward_reg: relative regularization of active constraints in the backward solve;
+            None picks 1e-6 (float64) or 1e-3 (float32): a stiffer penalty loses the
+            free directions to rounding in the factorization.
+    """
+
+    iterations: int = 30
+    tol: float | None = None
+    step_tol: float | None = None
+    backward_reg: float | None = None
+
+    def tolerance(self, dtype: jnp.dtype) -> float:
+        if self.tol is not None:
+            return self.tol
+        return 1e-8 if jnp.dtype(dtype) == jnp.float64 else 1e-5
+
+    def step_tolerance(self, dtype: jnp.dtype) -> float:
+        if self.step_tol is not None:
+            return self.step_tol
+        return 1e-8 if jnp.dtype(dtype) == jnp.float64 else 1e-4
+
+    def regularization(self, dtype: jnp.dtype) -> float:
+        if self.backward_reg is not None:
+            return self.backward_reg
+        return 1e-6 if jnp.dtype(dtype) == jnp.float64 else 1e-3
+
+
+@struct.dataclass
+class LSCost:
+    """Diagonal least-squares tracking cost; ny = nx + nu.
+
+    Attributes:
+        yref: (..., ny) shared by all stages or (..., N, ny) stage-wise reference of [x, u].
+        W: weights of the same shapes as yref (diagonal of W_k, >= 0).
+        yref_N: (..., nx) terminal state reference.
+        W_N: (..., nx) terminal weights (>= 0).
+    """
+
+    yref: jax.Array
+    W: jax.Array
+    yref_N: jax.Array
+    W_N: jax.Array
+
+
+@struct.dataclass
+class Solution:
+    """Solver output; batched over the leading axes of x0.
+
+    Attributes:
+        u: (..., N, nu) optimal controls (differentiable).
+        x: (..., N+1, nx) predicted states, x[..., 0, :] = x0 (differentiable).
+        converged: (...,) bool, KKT residual below the tolerance.
+        kkt_residual: (...,) final scaled KKT residual (no gradient).
+        iterations: (...,) int32, iterations taken before the problem converged.
+    """
+
+    u: jax.Array
+    x: jax.Array
+    converged: jax.Array
+    kkt_residual: jax.Array
+    iterations: jax.Array

@@ -1,0 +1,161 @@
+"""CasADi + IPOPT reference ("oracle") for the MPC tests: the identical RK4 single-shooting NLP.
+
+The dynamics are re-written here in CasADi from the same equations and coefficients; the
+parameter vector is p = [x0, yref (N*ny), W (N*ny), yref_N, W_N].
+"""
+
+from __future__ import annotations
+
+import casadi as cs
+import numpy as np
+
+from marlmpc.dynamics import quadrotor
+from marlmpc.dynamics.mecanum import X3
+
+
+def rover_f(x, u):
+    th, vx, vy, om = x[2], x[3], x[4], x[5]
+    return cs.vertcat(
+        vx * cs.cos(th) - vy * cs.sin(th),
+        vx * cs.sin(th) + vy * cs.cos(th),
+        om,
+        (u[0] - vx) / X3.tau,
+        (u[1] - vy) / X3.tau,
+        (u[2] - om) / X3.tau,
+    )
+
+
+def quadrotor_f(mass: float = quadrotor.NOMINAL_MASS_KG):
+    p = quadrotor.so_rpy_params(mass)
+
+    def f(x, u):
+        r, pi, y = x[3], x[4], x[5]
+        z_axis = cs.vertcat(
+            cs.cos(y) * cs.sin(pi) * cs.cos(r) + cs.sin(y) * cs.sin(r),
+            cs.sin(y) * cs.sin(pi) * cs.cos(r) - cs.cos(y) * cs.sin(r),
+            cs.cos(pi) * cs.cos(r),
+        )
+        thrust = p.acc_coef + p.cmd_f_coef * u[3]
+        acc = thrust / p.mass * z_axis - cs.vertcat(0, 0, p.gravity)
+        ang = cs.vertcat(
+            *[
+                p.rpy_coef[i] * x[3 + i] + p.rpy_rates_coef[i] * x[9 + i] + p.cmd_rpy_coef[i] * u[i]
+                for i in range(3)
+            ]
+        )
+        return cs.vertcat(x[6:9], x[9:12], acc, ang)
+
+    return f
+
+
+class Oracle:
+    """IPOPT (tol 1e-10, no bound relaxation) on the condensed NLP of an OCP."""
+
+    def __init__(self, ocp, f_cs, h_cs=None):
+        nx, nu, N, dt = ocp.nx, ocp.nu, ocp.horizon, ocp.dt
+        ny = nx + nu
+        self.ocp = ocp
+        U = cs.SX.sym("U", N * nu)
+        P = cs.SX.sym("P", nx + 2 * N * ny + 2 * nx)
+        x = P[:nx]
+        yref = cs.reshape(P[nx : nx + N * ny], ny, N)
+        W = cs.reshape(P[nx + N * ny : nx + 2 * N * ny], ny, N)
+        yref_N = P[nx + 2 * N * ny : 2 * nx + 2 * N * ny]
+        W_N = P[2 * nx + 2 * N * ny :]
+        J = 0
+        g, lbg, ubg = [], [], []
+        for k in range(N):
+            u = U[k * nu : (k + 1) * nu]
+            y = cs.vertcat(x, u)
+            J += 0.5 * cs.sum1(W[:, k] * (y - yref[:, k]) ** 2)
+            if ocp.C is not None:
+                g.append(cs.mtimes(cs.DM(ocp.C), x) + cs.mtimes(cs.DM(ocp.D), u))
+                lbg += list(ocp.lg)
+                ubg += list(ocp.ug)
+            if h_cs is not None:
+                hk = h_cs(x, u)
+                g.append(hk)
+                lbg += [-np.inf] * hk.shape[0]
+                ubg += [0.0] * hk.shape[0]
+            k1 = f_cs(x, u)
+            k2 = f_cs(x + 0.5 * dt * k1, u)
+            k3 = f_cs(x + 0.5 * dt * k2, u)
+            k4 = f_cs(x + dt * k3, u)
+            x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        J += 0.5 * cs.sum1(W_N * (x - yref_N) ** 2)
+        G = cs.vertcat(*g) if g else cs.SX(0, 1)
+        opts = {
+            "ipopt.tol": 1e-10,
+            "ipopt.print_level": 0,
+            "print_time": 0,
+            "ipopt.bound_relax_factor": 0.0,
+            "ipopt.max_iter": 500,
+        }
+        self.solver = cs.nlpsol("oracle", "ipopt", {"x": U, "p": P, "f": J, "g": G}, opts)
+        self.lbx = np.tile(ocp.u_lower, N)
+        self.ubx = np.tile(ocp.u_upper, N)
+        self.lbg, self.ubg = np.asarray(lbg), np.asarray(ubg)
+        self.g_fn = cs.Function("g", [U, P], [G])
+
+    @staticmethod
+    def pack(x0, yref, W, yref_N, W_N) -> np.ndarray:
+        """p from one problem's x0 (nx,), yref/W (N, ny), yref_N/W_N (nx,)."""
+        return np.concatenate([x0, yref.reshape(-1), W.reshape(-1), yref_N, W_N])
+
+    def solve(self, p: np.ndarray, u0: np.ndarray | None = None):
+        """(controls (N, nu), success, constraint values (m,), active-set signature (bool))."""
+        x_init = (self.lbx + self.ubx) / 2 if u0 is None else np.asarray(u0).reshape(-1)
+        r = self.solver(x0=x_init, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+        ok = self.solver.stats()["success"]
+        u = np.asarray(r["x"]).reshape(-1)
+        g = np.asarray(self.g_fn(u, p)).reshape(-1)
+        lam = np.concatenate(
+            [np.asarray(r["lam_x"]).reshape(-1), np.asarray(r["lam_g"]).reshape(-1)]
+        )
+        slack = np.concatenate([u - self.lbx, self.ubx - u, g - self.lbg, self.ubg - g])
+        # Dual and primal activity: at degenerate points (a constraint at its bound with a
+        # zero multiplier) either one alone misses a change of the active set.
+        active = np.concatenate([np.abs(lam) > 1e-7, slack < 1e-9])
+        return u.reshape(self.ocp.horizon, self.ocp.nu), ok, g, active
+
+    def violation(self, u: np.ndarray, p: np.ndarray) -> float:
+        """Largest bound or constraint violation of controls u (N, nu)."""
+        u = np.asarray(u, np.float64).reshape(-1)
+        g = np.asarray(self.g_fn(u, p)).reshape(-1)
+        parts = [self.lbx - u, u - self.ubx]
+        if g.size:
+            parts += [self.lbg - g, g - self.ubg]
+        return float(max(0.0, np.max(np.concatenate(parts))))
+
+
+def random_problems(kind: str, rng: np.random.Generator, count: int, horizon: int = 2):
+    """Random problems (x0, yref, W, yref_N, W_N) as float64 arrays with a batch axis `count`.
+
+    x0 is spread over the operating range, the state references lie around x0, the input
+    references reach ~1.4x beyond the bounds (so many problems have active constraints) and
+    the weights are log-uniform in [1e-2, 1e2].
+    """
+    if kind == "rover":
+        nx, nu = 6, 3
+        x0 = rng.uniform(-1, 1, (count, nx)) * np.array([1, 1, np.pi, 0.8, 0.8, 3.0])
+        u_span = np.array([1.4, 1.4, 7.0])
+        u_mid = np.zeros(nu)
+        x_noise = np.array([0.3, 0.3, 0.5, 0.5, 0.5, 2.0])
+    elif kind == "quadrotor":
+        nx, nu = 12, 4
+        scale = np.array([1, 1, 1, 0.3, 0.3, 1.0, 1, 1, 1, 1, 1, 1])
+        x0 = rng.uniform(-1, 1, (count, nx)) * scale
+        hover = quadrotor.hover_thrust(quadrotor.so_rpy_params())
+        u_span = np.array([0.75, 0.75, 3.5, 0.45])
+        u_mid = np.array([0, 0, 0, hover])
+        x_noise = np.array([0.25, 0.25, 0.25, 0.2, 0.2, 0.5, 0.5, 0.5, 0.5, 1, 1, 1])
+    else:
+        raise ValueError(kind)
+    ny = nx + nu
+    xr = x0[:, None, :] + rng.normal(size=(count, horizon, nx)) * x_noise
+    ur = u_mid + rng.uniform(-1, 1, (count, horizon, nu)) * u_span
+    yref = np.concatenate([xr, ur], axis=2)
+    W = 10.0 ** rng.uniform(-2, 2, (count, horizon, ny))
+    yref_N = x0 + rng.normal(size=(count, nx)) * x_noise
+    W_N = 10.0 ** rng.uniform(-2, 2, (count, nx))
+    return x0, yref, W, yref_N, W_N

@@ -1,0 +1,84 @@
+"""Shapes, batching, warm start, pytrees and clear errors of the public MPC API."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from marlmpc.dynamics.mecanum import X3, wheel_matrix
+from marlmpc.mpc import OCP, LSCost, Solution, quadrotor_ocp, rover_ocp, solve
+
+
+def _cost(batch=(), stagewise=False, N=2, nx=6, nu=3):
+    shape = batch + ((N,) if stagewise else ()) + (nx + nu,)
+    yref = jnp.zeros(shape).at[..., nx].set(0.5)
+    return LSCost(
+        yref=yref, W=jnp.ones(shape), yref_N=jnp.zeros(batch + (nx,)), W_N=jnp.ones(batch + (nx,))
+    )
+
+
+def test_rover_ocp_fields():
+    ocp = rover_ocp(horizon=2, dt=0.02)
+    assert ocp is rover_ocp(horizon=2, dt=0.02)  # cached: compiled once
+    np.testing.assert_allclose(ocp.D, wheel_matrix(X3))
+    np.testing.assert_allclose(ocp.ug, 34.9)
+    np.testing.assert_allclose(ocp.u_upper, [1.0, 1.0, 5.0])
+    assert not np.any(ocp.C)
+
+
+def test_shapes_and_broadcasting():
+    ocp = rover_ocp()
+    x0 = jnp.zeros((4, 5, 6))
+    sol = solve(ocp, x0, _cost())
+    assert sol.u.shape == (4, 5, 2, 3) and sol.x.shape == (4, 5, 3, 6)
+    assert sol.converged.shape == (4, 5) and sol.iterations.shape == (4, 5)
+    staged = solve(ocp, x0, _cost(batch=(4, 5), stagewise=True))
+    np.testing.assert_allclose(staged.u, sol.u, atol=1e-5)
+    # Tracking u_ref = 0.5 on vx with unit weights from rest: vx_cmd between 0 and 0.5.
+    assert np.all((sol.u[..., 0, 0] > 0.0) & (sol.u[..., 0, 0] < 0.5))
+    assert bool(jnp.all(sol.converged))
+    np.testing.assert_allclose(sol.x[..., 0, :], x0)
+
+
+def test_warm_start_and_pytree():
+    ocp = quadrotor_ocp()
+    x0 = jnp.zeros((3, 12))
+    cost = LSCost(
+        yref=jnp.zeros(16).at[15].set(0.4),
+        W=jnp.ones(16),
+        yref_N=jnp.ones(12) * 0.1,
+        W_N=jnp.ones(12),
+    )
+    f = jax.jit(lambda x, c, init: solve(ocp, x, c, init=init))
+    cold = solve(ocp, x0, cost)
+    warm = f(x0, cost, cold)
+    warm_u = f(x0, cost, cold.u)
+    assert isinstance(warm, Solution) and len(jax.tree.leaves(warm)) == 5
+    np.testing.assert_allclose(warm.u, cold.u, atol=1e-4)
+    np.testing.assert_allclose(warm_u.u, cold.u, atol=1e-4)
+    assert int(jnp.max(warm.iterations)) <= int(jnp.max(cold.iterations))
+
+
+def test_gradient_flows_to_all_fields():
+    ocp = rover_ocp()
+    cost = _cost(batch=(2,), stagewise=True)
+    x0 = jnp.ones((2, 6)) * 0.1
+    g_cost, g_x0 = jax.grad(lambda c, x: jnp.sum(solve(ocp, x, c).u[..., 0, :]), argnums=(0, 1))(
+        cost, x0
+    )
+    for leaf in (g_cost.yref, g_cost.W, g_x0):
+        assert leaf.shape in ((2, 2, 9), (2, 6)) and bool(jnp.any(leaf != 0))
+
+
+def test_bad_input_raises():
+    ocp = rover_ocp()
+    with pytest.raises(ValueError, match="x0 must have shape"):
+        solve(ocp, jnp.zeros(5), _cost())
+    with pytest.raises(ValueError, match="cost.yref has shape"):
+        solve(ocp, jnp.zeros(6), _cost(nu=2))
+    with pytest.raises(ValueError, match="init controls"):
+        solve(ocp, jnp.zeros(6), _cost(), init=jnp.zeros((3, 3)))
+    with pytest.raises(ValueError, match="input bounds"):
+        OCP(ocp.dynamics, 6, 3, 0.02, 2, np.ones(3), -np.ones(3))
+    with pytest.raises(ValueError, match="dt must be positive"):
+        OCP(ocp.dynamics, 6, 3, 0.0, 2, -np.ones(3), np.ones(3))

@@ -1,0 +1,119 @@
+"""Training throughput of MAPPO: MLP vs MPC actors on both environments, in one process.
+
+For each (env, actor) at the paper's defaults (128 worlds, rollout 256, 4 epochs x 4
+minibatches, 256x256 networks) it reports world-steps/s of a whole iteration (rollout +
+update) and splits the time into rollout, update and the MPC solves inside them (the
+actors timed alone at the rollout's and the minibatches' batch sizes, forward and
+forward+backward). Run: ``python benchmarks/train.py [--worlds 128 --rollout 256]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+
+
+def _timed(fn, *args, repeats: int = 1):
+    jax.block_until_ready(fn(*args))
+    tic = time.perf_counter()
+    for _ in range(repeats):
+        out = fn(*args)
+    jax.block_until_ready(out)
+    return (time.perf_counter() - tic) / repeats
+
+
+def measure(env_name: str, kind: str, worlds: int, rollout_len: int, repeats: int) -> dict:
+    from marlmpc.envs import make
+    from marlmpc.mappo.config import TrainConfig, override
+    from marlmpc.mappo.rollout import rollout
+    from marlmpc.mappo.trainer import MAPPO
+
+    cfg = override(
+        TrainConfig(),
+        {"env": env_name, "ppo": {"n_worlds": worlds, "rollout_length": rollout_len},
+         "actor": {"kind": kind}},
+    )  # fmt: skip
+    env = make(env_name, n_worlds=worlds)
+    algo = MAPPO(env, cfg)
+    ts = algo.init()
+    tic = time.perf_counter()
+    ts, _ = jax.block_until_ready(algo.iteration(ts))
+    compile_s = time.perf_counter() - tic
+    iteration_s = _timed(lambda s: algo.iteration(s)[1], ts, repeats=repeats)
+
+    scales = {n: (s.mean, s.std) for n, s in ts.value_stats.items()}
+    roll = jax.jit(
+        lambda p, c, k: rollout(env, algo.learners, p, scales, c, k, rollout_len)[1].reward
+    )
+    rollout_s = _timed(roll, ts.params, ts.carry, jax.random.key(0), repeats=repeats)
+
+    # The actors alone: forward at the rollout's batch (once per step), forward+backward at
+    # the minibatch size (once per minibatch and epoch), per policy group.
+    ppo, mpc_roll, mpc_update = cfg.ppo, 0.0, 0.0
+    if kind == "mpc":
+        mb = worlds * rollout_len // ppo.minibatches
+        x0 = env.mpc_state(ts.carry.env_state)
+        for name, group in zip(algo.learners.names, algo.learners.groups, strict=True):
+            actor, a = algo.learners.actors[name], group[0]
+            p = ts.params[name]["actor"]
+            obs, x = ts.carry.obs[a], x0[a]
+            b = len(group) * worlds
+
+            def mean(p, o, x, actor=actor):
+                return actor(p, o, x, actor.cold_start(o.shape[0])).mean
+
+            fwd = jax.jit(mean)
+            tile = lambda z, n: jnp.tile(z, (n // z.shape[0] + 1, 1))[:n]  # noqa: E731
+            mpc_roll += rollout_len * _timed(fwd, p, tile(obs, b), tile(x, b), repeats=3)
+            grad = jax.jit(jax.grad(lambda p, o, x, mean=mean: mean(p, o, x).sum()))
+            n = len(group) * mb
+            per = _timed(grad, p, tile(obs, n), tile(x, n), repeats=1)
+            mpc_update += ppo.epochs * ppo.minibatches * per
+    steps = worlds * rollout_len
+    return {
+        "env": env_name,
+        "actor": kind,
+        "world_steps_per_s": steps / iteration_s,
+        "iteration_s": iteration_s,
+        "rollout_s": rollout_s,
+        "update_s": iteration_s - rollout_s,
+        "mpc_in_rollout_s": mpc_roll,
+        "mpc_in_update_s": mpc_update,
+        "compile_s": compile_s,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--worlds", type=int, default=128)
+    parser.add_argument("--rollout", type=int, default=256)
+    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--envs", nargs="+", default=["rover_landing", "pursuit_evasion"])
+    parser.add_argument("--json", default=None, help="also write the results here")
+    args = parser.parse_args()
+    results = []
+    for env_name in args.envs:
+        for kind in ("mlp", "mpc"):
+            r = measure(env_name, kind, args.worlds, args.rollout, args.repeats)
+            results.append(r)
+            print(
+                f"{env_name:16s} {kind}: {r['world_steps_per_s']:8.0f} world-steps/s"
+                f"  iteration {r['iteration_s']:6.2f} s = rollout {r['rollout_s']:6.2f}"
+                f" + update {r['update_s']:6.2f}  (MPC solves: rollout {r['mpc_in_rollout_s']:.2f},"
+                f" update {r['mpc_in_update_s']:.2f})  compile {r['compile_s']:.0f} s",
+                flush=True,
+            )
+        mlp, mpc = results[-2], results[-1]
+        ratio = mpc["iteration_s"] / mlp["iteration_s"]
+        print(f"{env_name:16s} MPC / MLP cost per world-step: {ratio:.1f}x (target <= 3x)")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()

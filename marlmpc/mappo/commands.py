@@ -1,0 +1,160 @@
+"""What ``marlmpc train`` and ``marlmpc quickstart`` do, behind the thin CLI functions.
+
+Progress bar (rich), training-curve figure (matplotlib) and console messages live here, at
+the edge; the training itself is ``marlmpc.mappo.run.run_training``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+from marlmpc.mappo.config import TrainConfig
+
+# The quickstart: MPC actors on the landing task's first level, sized for a 2-core CPU.
+QUICKSTART = {
+    "name": "quickstart",
+    "curriculum": False,
+    "max_minutes": 6.0,
+    "ppo": {"n_worlds": 64, "rollout_length": 64, "minibatches": 2, "lr": 5e-4},
+    "actor": {"log_std_init": -2.0, "mpc_iterations": 12},
+}
+
+
+class ProgressBar:
+    """Rich progress bar fed by ``progress_fn``: steps, world-steps/s, success rate, level."""
+
+    def __init__(self, config: TrainConfig, start_step: int = 0):
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+        )
+
+        self.progress = Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("{task.fields[stats]}"),
+        )
+        total = config.iterations * config.world_steps_per_iteration
+        self.task = self.progress.add_task(
+            config.name, total=total, completed=start_step, stats="compiling..."
+        )
+
+    def __enter__(self) -> ProgressBar:
+        self.progress.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.progress.__exit__(*exc)
+
+    def __call__(self, step: int, row: dict[str, float]) -> None:
+        stats = (
+            f"{row['world_steps_per_s']:,.0f} steps/s  success {row['success_rate']:.2f}"
+            f"  level {row['level']:.0f}  return {row['episode_return']:.1f}"
+        )
+        self.progress.update(self.task, completed=step, stats=stats)
+
+
+def train_command(config: TrainConfig, resume: Path | None, force: bool, runs: Path) -> int:
+    """Train ``config`` into ``runs/<name>`` or continue ``resume``; returns the exit code."""
+    if resume is None and not config.name:
+        from marlmpc.mappo.presets import preset_names
+
+        sys.exit("marlmpc train: name a preset (" + ", ".join(preset_names()) + ") or --resume")
+    from marlmpc.mappo import checkpoint, run
+
+    if resume is not None:
+        run_dir = Path(resume)
+        meta = run_dir / checkpoint.META
+        if not meta.exists():
+            sys.exit(f"marlmpc train: cannot resume {run_dir}: no checkpoint ({meta} is missing)")
+        config = run.load_run_config(run_dir)
+        start = json.loads(meta.read_text())["world_steps"]
+    else:
+        try:
+            run_dir = run.prepare_run_dir(config, runs, force=force)
+        except FileExistsError as err:
+            sys.exit(f"marlmpc train: {err}")
+        start = 0
+    print(f"run directory: {run_dir}")
+    try:
+        with ProgressBar(config, start) as bar:
+            result = run.run_training(config, run_dir, resume=resume is not None, progress_fn=bar)
+    except run.TrainingDiverged as err:
+        print(f"marlmpc train: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"interrupted: checkpoint saved in {run_dir}; continue with --resume {run_dir}")
+        return 130
+    print(f"finished ({result.stopped}) after {int(result.state.iteration)} iterations: {run_dir}")
+    return 0
+
+
+def plot_training_curve(run_dir: Path) -> Path:
+    """training_curve.png in ``run_dir``: success rate and episode return over world-steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from marlmpc.mappo.run import read_metrics
+
+    # Iterations in which no episode ended carry no success rate or return.
+    rows = [r for r in read_metrics(run_dir) if r["episodes"] > 0]
+    steps = [r["world_steps"] for r in rows]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    ax1.plot(steps, [r["success_rate"] for r in rows], marker=".")
+    ax1.set(xlabel="world-steps", ylabel="success rate (completed episodes)", ylim=(-0.02, 1.02))
+    ax2.plot(steps, [r["episode_return"] for r in rows], marker=".")
+    ax2.set(xlabel="world-steps", ylabel="mean episode return")
+    for ax in (ax1, ax2):
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+    fig.suptitle(f"training curve: {Path(run_dir).name}")
+    fig.tight_layout()
+    path = Path(run_dir) / "training_curve.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def quickstart_command(runs: Path, minutes: float) -> int:
+    """Train MPC actors on landing level 1 for ``minutes``, evaluate, plot, print paths."""
+    import jax
+
+    from marlmpc.mappo import run
+    from marlmpc.mappo.evaluate import evaluate
+    from marlmpc.mappo.presets import load_preset
+
+    config = load_preset("landing_mpc", {**QUICKSTART, "max_minutes": minutes})
+    run_dir = run.prepare_run_dir(config, runs, force=True)
+    print(f"quickstart: MPC actors (drone + rover) on landing level 1 for {minutes:g} min")
+    tic = time.perf_counter()
+    with ProgressBar(dataclasses.replace(config, total_world_steps=_steps_guess(config))) as bar:
+        result = run.run_training(config, run_dir, progress_fn=bar)
+    print(f"trained {int(result.state.iteration)} iterations in {time.perf_counter() - tic:.0f} s")
+    # One 20 s episode is 1000 control steps; every world finishes its first within that.
+    scores = evaluate(result.algo, result.state, jax.random.key(config.seed + 1), max_steps=1088)
+    (run_dir / "evaluation.json").write_text(json.dumps(scores, indent=2))
+    figure = plot_training_curve(run_dir)
+    print(
+        f"landing rate {scores['success_rate']:.1%} over {scores['episodes']:.0f} evaluation"
+        f" episodes (deterministic actions)"
+    )
+    print(f"metrics:        {run_dir / run.METRICS}  (TensorBoard: {run_dir / 'tb'})")
+    print(f"training curve: {figure}")
+    print(f"evaluation:     {run_dir / 'evaluation.json'}")
+    print(f"checkpoint:     {run_dir / 'checkpoint.npz'}")
+    return 0
+
+
+def _steps_guess(config: TrainConfig) -> int:
+    """A progress-bar total for a time-limited run (the bar may stop short)."""
+    return config.world_steps_per_iteration * 60

@@ -1,0 +1,181 @@
+"""MAPPO run settings as frozen dataclasses; defaults are the paper's (Section "Results").
+
+Importing this module is cheap (no JAX), so the command line can build its options from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Rollout and update settings of MAPPO."""
+
+    n_worlds: int = 128
+    """Parallel simulated worlds (environments)."""
+    rollout_length: int = 256
+    """Steps collected per world before each update."""
+    epochs: int = 4
+    """Passes over the rollout per update."""
+    minibatches: int = 4
+    """Minibatches per epoch; the rollout's n_worlds * rollout_length samples are split evenly."""
+    gamma: float = 0.99
+    """Reward discount factor gamma_GAE."""
+    gae_lambda: float = 0.95
+    """GAE smoothing factor lambda_GAE."""
+    clip_eps: float = 0.2
+    """PPO ratio clipping epsilon_a."""
+    value_clip_eps: float = 0.2
+    """Critic clipping epsilon_c (in normalized value units when normalize_values)."""
+    entropy_coef: float = 0.01
+    """lambda_entropy, weight of the entropy loss."""
+    value_coef: float = 1.0
+    """lambda_critic, weight of the critic loss."""
+    max_grad_norm: float = 0.5
+    """lambda_grad, global gradient-norm clip over all actors and critics."""
+    lr: float = 3e-4
+    """Adam learning rate (start value when lr_end is set)."""
+    lr_end: float | None = None
+    """If set, the learning rate decays linearly to this value over the run (paper: 1e-5)."""
+    normalize_advantages: bool = True
+    """Standardize each agent's advantages over its valid rollout samples (as skrl does)."""
+    normalize_values: bool = True
+    """Critic predicts returns standardized by running statistics (skrl's value scaler)."""
+
+
+@dataclass(frozen=True)
+class ActorConfig:
+    """Which actor drives the learning agents, and its settings."""
+
+    kind: Literal["mlp", "mpc"] = "mlp"
+    """'mlp' (MA-AC-MLP) or 'mpc' (MA-AC-MPC: MLP -> MPC cost parameters -> MPC)."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the actor's MLP (ReLU)."""
+    log_std_init: float = -0.5
+    """Initial learned state-independent log-std of the Gaussian."""
+    mpc_horizon: int = 2
+    """MPC prediction horizon N."""
+    mpc_dt: float = 0.02
+    """MPC discretization step in s."""
+    weight_log10_range: tuple[float, float] = (-2.0, 2.0)
+    """(lo, hi): MPC diagonal weights are 10^(lo + s (hi - lo)), s the network's sigmoid."""
+    position_offset: float = 0.25
+    """Position references are the current position plus an offset within +- this, in m."""
+    drone_mass: float = 0.0406
+    """Mass of the quadrotor MPC model in kg (the nominal mass; never randomized)."""
+    mpc_iterations: int | None = None
+    """Interior-point iterations of the MPC solver (None: the solver's default)."""
+    mpc_velocity_prior: float | None = 0.9
+    """Untrained MPC actor: weights on velocity states at this fraction of the log range and
+    on controls at 1 - it (a velocity-damping initial policy); None: all outputs at 0.5."""
+
+
+@dataclass(frozen=True)
+class CriticConfig:
+    """Centralized critic (one per policy group) on the env's global state."""
+
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths (ReLU)."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run: environment, actor, algorithm and bookkeeping."""
+
+    name: str = "run"
+    """Run name: output goes to runs/<name>/."""
+    env: str = "rover_landing"
+    """Registered environment name (marlmpc.envs.registered())."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Extra keyword overrides of the environment's config."""
+    level: int = 1
+    """Curriculum level to start at (1-based)."""
+    curriculum: bool = True
+    """Advance the curriculum from the success rate of completed episodes."""
+    curriculum_window: int = 256
+    """Completed episodes whose success rate decides a level change."""
+    curriculum_regress: float | None = None
+    """Success rate at or below which the level goes back one (None: never)."""
+    total_world_steps: int = 256_000_000
+    """Training length in world-steps (steps x worlds); paper, pursuit-evasion: 2M x 128."""
+    max_minutes: float | None = None
+    """Stop (and checkpoint) after this much wall time, if set."""
+    seed: int = 0
+    """Seed of every random draw of the run."""
+    checkpoint_every: int = 10
+    """Iterations (rollout + update) between checkpoints."""
+    ppo: PPOConfig = PPOConfig()
+    actor: ActorConfig = ActorConfig()
+    critic: CriticConfig = CriticConfig()
+
+    @property
+    def world_steps_per_iteration(self) -> int:
+        return self.ppo.n_worlds * self.ppo.rollout_length
+
+    @property
+    def iterations(self) -> int:
+        return max(1, self.total_world_steps // self.world_steps_per_iteration)
+
+
+def override(config: Any, changes: dict[str, Any], where: str = "config") -> Any:
+    """``config`` with nested ``changes`` applied; unknown field names raise, naming them.
+
+    Lists become tuples; nested dataclass fields take nested dicts.
+    """
+    if not isinstance(changes, dict):
+        raise TypeError(f"{where}: expected a mapping of field names, got {type(changes).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(config)}
+    updates = {}
+    for name, value in changes.items():
+        if name not in fields:
+            known = ", ".join(fields)
+            raise KeyError(f"{where}: unknown field {name!r}; known fields: {known}")
+        current = getattr(config, name)
+        if dataclasses.is_dataclass(current):
+            value = override(current, value, f"{where}.{name}")
+        else:
+            value = _coerce(value, current, f"{where}.{name}")
+        updates[name] = value
+    return dataclasses.replace(config, **updates)
+
+
+def _coerce(value: Any, current: Any, where: str) -> Any:
+    """``value`` in the type of the field's current value; raises naming the field."""
+    if isinstance(value, list):
+        value = tuple(value)
+    if current is None or value is None or isinstance(current, dict):
+        return value
+    try:
+        if isinstance(current, bool):
+            if not isinstance(value, bool):
+                raise TypeError
+        elif isinstance(current, int):
+            if isinstance(value, bool) or int(value) != value:
+                raise TypeError
+            value = int(value)
+        elif isinstance(current, float):
+            value = float(value)
+        elif isinstance(current, tuple):
+            value = tuple(type(current[0])(v) for v in value) if current else tuple(value)
+        elif isinstance(current, str) and not isinstance(value, str):
+            raise TypeError
+    except (TypeError, ValueError):
+        kind = type(current).__name__
+        raise TypeError(f"{where}: expected {kind} like {current!r}, got {value!r}") from None
+    return value
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    """Nested plain-Python dict of a config (tuples as lists), e.g. for YAML."""
+
+    def plain(x: Any) -> Any:
+        if isinstance(x, tuple | list):
+            return [plain(v) for v in x]
+        if isinstance(x, dict):
+            return {k: plain(v) for k, v in x.items()}
+        return x
+
+    return plain(dataclasses.asdict(config))

@@ -1,0 +1,221 @@
+"""Training runs on disk: ``runs/<name>/`` with the resolved config, metrics and checkpoints.
+
+This is the edge around the pure MAPPO core: it writes ``config.yaml``, appends one row
+per iteration to ``metrics.csv`` and TensorBoard (``tb/``), saves checkpoints, resumes,
+stops on NaN losses (keeping the last good checkpoint) and checkpoints on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import jax
+import yaml
+
+from marlmpc.mappo import checkpoint
+from marlmpc.mappo.config import TrainConfig, override, to_dict
+from marlmpc.mappo.trainer import MAPPO, TrainState
+
+CONFIG = "config.yaml"
+METRICS = "metrics.csv"
+# Metrics that must be finite; NaN in any of them stops the run.
+_GUARDED = ("loss", "policy_loss", "value_loss", "entropy")
+
+
+class TrainingDiverged(RuntimeError):
+    """A loss became NaN or infinite; the last good state was checkpointed."""
+
+
+@dataclass
+class RunResult:
+    """What a finished (or stopped) run returns.
+
+    Attributes:
+        algo: the MAPPO instance (env, learners).
+        state: the last good TrainState.
+        metrics: the last iteration's metrics row.
+        stopped: "done", "time_limit" or "interrupted".
+    """
+
+    algo: MAPPO
+    state: TrainState
+    metrics: dict[str, float]
+    stopped: str
+
+
+def make_env(config: TrainConfig):
+    """The run's environment, from the registry."""
+    from marlmpc.envs import make
+
+    return make(config.env, n_worlds=config.ppo.n_worlds, **config.env_kwargs)
+
+
+def prepare_run_dir(config: TrainConfig, root: Path = Path("runs"), force: bool = False) -> Path:
+    """Create ``root/<name>/`` and write the resolved config; never overwrites without force."""
+    run_dir = Path(root) / config.name
+    if run_dir.exists() and any(run_dir.iterdir()):
+        if not force:
+            raise FileExistsError(
+                f"run directory {run_dir} already exists; pass --force to overwrite it"
+                f" or --resume {run_dir} to continue it"
+            )
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    text = yaml.safe_dump(to_dict(config), sort_keys=False)
+    (run_dir / CONFIG).write_text(f"# resolved config of run {config.name!r}\n{text}")
+    return run_dir
+
+
+def load_run_config(run_dir: Path) -> TrainConfig:
+    """The resolved config saved in ``run_dir``."""
+    path = Path(run_dir) / CONFIG
+    if not path.exists():
+        raise FileNotFoundError(f"{run_dir} is not a run directory: no {CONFIG}")
+    return override(TrainConfig(), yaml.safe_load(path.read_text()), where=str(path))
+
+
+class MetricsLog:
+    """metrics.csv plus TensorBoard scalars, one row per iteration."""
+
+    def __init__(self, run_dir: Path, keep_until: int | None = None):
+        self.path = Path(run_dir) / METRICS
+        self.fields: list[str] | None = None
+        if keep_until is not None and self.path.exists():
+            # Resuming: drop rows logged after the checkpoint; they will be recomputed.
+            with self.path.open() as f:
+                rows = list(csv.DictReader(f))
+            keep = [r for r in rows if int(r["iteration"]) <= keep_until]
+            self.fields = list(rows[0]) if rows else None
+            with self.path.open("w", newline="") as f:
+                if self.fields:
+                    writer = csv.DictWriter(f, self.fields)
+                    writer.writeheader()
+                    writer.writerows(keep)
+        elif self.path.exists():
+            self.path.unlink()
+        from tensorboardX import SummaryWriter
+
+        self.tb = SummaryWriter(str(Path(run_dir) / "tb"))
+
+    def write(self, row: dict[str, float]) -> None:
+        new = self.fields is None
+        if new:
+            self.fields = list(row)
+        with self.path.open("a", newline="") as f:
+            writer = csv.DictWriter(f, self.fields, extrasaction="ignore")
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        step = int(row["world_steps"])
+        for k, v in row.items():
+            if k not in ("iteration", "world_steps"):
+                self.tb.add_scalar(k, v, step)
+
+    def close(self) -> None:
+        self.tb.close()
+
+
+def read_metrics(run_dir: Path) -> list[dict[str, float]]:
+    """Rows of ``run_dir/metrics.csv`` as floats."""
+    with (Path(run_dir) / METRICS).open() as f:
+        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+
+
+def _core(config: TrainConfig) -> TrainConfig:
+    """The config with the fields that do not change the compiled iteration reset."""
+    return dataclasses.replace(config, name="", seed=0, checkpoint_every=1, max_minutes=None)
+
+
+def _save(run_dir: Path, algo: MAPPO, state: TrainState) -> None:
+    it = int(state.iteration)
+    meta = {
+        "iteration": it,
+        "world_steps": it * algo.config.world_steps_per_iteration,
+        "level": int(state.curriculum.level),
+        "name": algo.config.name,
+        "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+    }
+    checkpoint.save(run_dir, state, meta)
+
+
+def run_training(
+    config: TrainConfig,
+    run_dir: Path,
+    resume: bool = False,
+    env: Any = None,
+    algo: MAPPO | None = None,
+    progress_fn: Callable[[int, dict[str, float]], None] | None = None,
+    max_iterations: int | None = None,
+) -> RunResult:
+    """Train (or continue) the run in ``run_dir`` (made by ``prepare_run_dir``).
+
+    Args:
+        env: environment to use instead of ``make_env(config)`` (tests use toy envs).
+        algo: an already compiled MAPPO to reuse; its config may differ from ``config``
+            only in fields that do not enter the iteration (name, seed, bookkeeping).
+        progress_fn: called as ``progress_fn(world_steps, row)`` after every iteration.
+        max_iterations: stop after this many iterations in total (also checkpointing).
+
+    Raises:
+        TrainingDiverged: a loss became NaN; the last good state is in the checkpoint.
+        KeyboardInterrupt: re-raised after checkpointing the last completed iteration.
+    """
+    run_dir = Path(run_dir)
+    if algo is None:
+        algo = MAPPO(make_env(config) if env is None else env, config)
+    elif _core(algo.config) != _core(config):
+        raise ValueError("algo was built from a config that differs in training settings")
+    state = algo.init(jax.random.key(config.seed))
+    if resume:
+        state = algo.place(checkpoint.load(run_dir, state)[0])
+    log = MetricsLog(run_dir, keep_until=int(state.iteration) if resume else None)
+    per_it = config.world_steps_per_iteration
+    last = min(config.iterations, max_iterations or config.iterations)
+    start, row, stopped = time.perf_counter(), {}, "done"
+    try:
+        while int(state.iteration) < last:
+            tic = time.perf_counter()
+            new_state, metrics = algo.iteration(state)
+            metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
+            seconds = time.perf_counter() - tic
+            bad = [k for k in _GUARDED if k in metrics and not math.isfinite(metrics[k])]
+            if bad:
+                _save(run_dir, algo, state)
+                raise TrainingDiverged(
+                    f"{', '.join(bad)} became NaN/inf in iteration {int(state.iteration) + 1};"
+                    f" stopped and kept the last good checkpoint (iteration"
+                    f" {int(state.iteration)}) in {run_dir}"
+                )
+            state = new_state
+            it = int(state.iteration)
+            row = {
+                "iteration": it,
+                "world_steps": it * per_it,
+                "iteration_s": seconds,
+                "world_steps_per_s": per_it / seconds,
+                **metrics,
+            }
+            log.write(row)
+            if progress_fn is not None:
+                progress_fn(it * per_it, row)
+            if it % config.checkpoint_every == 0:
+                _save(run_dir, algo, state)
+            minutes = (time.perf_counter() - start) / 60
+            if config.max_minutes is not None and minutes >= config.max_minutes:
+                stopped = "time_limit"
+                break
+        _save(run_dir, algo, state)
+    except KeyboardInterrupt:
+        _save(run_dir, algo, state)
+        raise
+    finally:
+        log.close()
+    return RunResult(algo, state, row, stopped)

@@ -1,0 +1,234 @@
+"""MAPPO for any environment of the env contract: one jitted iteration = rollout + update.
+
+``MAPPO(env, config)`` fixes every setting; ``init(key)`` returns a :class:`TrainState`
+pytree and ``iteration(state)`` returns the next state and a dict of scalar metrics.
+``train`` loops over iterations and reports through ``progress_fn(step, metrics)``; no
+logging or file I/O happens here (see ``marlmpc.mappo.run``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from marlmpc.envs import curriculum as cur
+from marlmpc.envs.base import MultiAgentEnv
+from marlmpc.mappo.config import TrainConfig
+from marlmpc.mappo.gae import gae
+from marlmpc.mappo.learners import Learners
+from marlmpc.mappo.losses import masked_mean
+from marlmpc.mappo.rollout import Carry, Transition, rollout, values_of
+from marlmpc.mappo.update import Batch, make_optimizers, update
+
+
+@struct.dataclass
+class RunningStats:
+    """Running mean and variance of a group's returns (the critic's value normalization)."""
+
+    mean: jax.Array
+    var: jax.Array
+    count: jax.Array
+
+    def merge(self, x: jax.Array, mask: jax.Array) -> RunningStats:
+        """Statistics after also seeing the entries of ``x`` where ``mask`` holds."""
+        m = mask.astype(jnp.float32)
+        n = jnp.sum(m)
+        mean_b = jnp.sum(x * m) / jnp.maximum(n, 1.0)
+        var_b = jnp.sum(m * (x - mean_b) ** 2) / jnp.maximum(n, 1.0)
+        total = self.count + n
+        delta = mean_b - self.mean
+        mean = self.mean + delta * n / jnp.maximum(total, 1.0)
+        m2 = self.var * self.count + var_b * n + delta**2 * self.count * n / jnp.maximum(total, 1.0)
+        return RunningStats(mean, m2 / jnp.maximum(total, 1.0), total)
+
+    @property
+    def std(self) -> jax.Array:
+        return jnp.sqrt(jnp.maximum(self.var, 1e-8))
+
+
+@struct.dataclass
+class TrainState:
+    """Everything a run needs to continue exactly: a checkpoint saves all of it."""
+
+    params: dict  # {group: {"actor": ..., "critic": ...}}
+    opt_state: dict  # {group: optax state}
+    carry: Carry  # env state, observations, active flags, MPC warm starts
+    value_stats: dict  # {group: RunningStats}
+    curriculum: cur.CurriculumState
+    key: jax.Array
+    iteration: jax.Array  # () int32, iterations completed
+
+
+class MAPPO:
+    """Multi-agent PPO with a centralized critic per policy group (the paper's MAPPO)."""
+
+    def __init__(self, env: MultiAgentEnv, config: TrainConfig):
+        ppo = config.ppo
+        if (ppo.n_worlds * ppo.rollout_length) % ppo.minibatches:
+            raise ValueError(
+                f"n_worlds * rollout_length = {ppo.n_worlds * ppo.rollout_length} must split"
+                f" into ppo.minibatches = {ppo.minibatches} equal parts"
+            )
+        if env.n_worlds != ppo.n_worlds:
+            raise ValueError(f"env has {env.n_worlds} worlds but ppo.n_worlds = {ppo.n_worlds}")
+        if not 1 <= config.level <= env.n_levels:
+            raise ValueError(f"level {config.level} outside the env's levels 1..{env.n_levels}")
+        self.env = env
+        self.config = config
+        self.learners = Learners.build(env, config.actor, config.critic)
+        total_steps = config.iterations * ppo.epochs * ppo.minibatches
+        self.optimizers = make_optimizers(self.learners, ppo, total_steps)
+        self.iteration = jax.jit(self._iteration)
+
+    def init(self, key: jax.Array | None = None) -> TrainState:
+        """Fresh parameters, optimizers, worlds and curriculum (seed from the config)."""
+        if key is None:
+            key = jax.random.key(self.config.seed)
+        k_params, k_env, key = jax.random.split(key, 3)
+        params = self.learners.init(k_params)
+        opt_state = {n: self.optimizers[n].init(params[n]) for n in self.learners.names}
+        obs, env_state = self.env.reset(k_env)
+        env_state = self.env.set_level(env_state, self.config.level)
+        w = self.env.n_worlds
+        carry = Carry(
+            env_state=env_state,
+            obs=obs,
+            active={a: jnp.ones((w,), bool) for a in self.env.agents},
+            warm={a: self.learners.actors[n].cold_start(w) for n, _, a in self.learners.members()},
+        )
+        stats = {
+            n: RunningStats(jnp.zeros(()), jnp.ones(()), jnp.zeros(())) for n in self.learners.names
+        }
+        state = TrainState(
+            params=params,
+            opt_state=opt_state,
+            carry=carry,
+            value_stats=stats,
+            curriculum=cur.init_curriculum(self.config.level, self.config.curriculum_window),
+            key=key,
+            iteration=jnp.zeros((), jnp.int32),
+        )
+        return self.place(state)
+
+    @staticmethod
+    def place(state: TrainState) -> TrainState:
+        """Commit every leaf to the default device.
+
+        Some env arrays come committed and others not; a mix makes the second call of
+        ``iteration`` (whose inputs are all committed outputs) compile a second time.
+        """
+        return jax.device_put(state, jax.devices()[0])
+
+    def _scales(self, stats: dict) -> dict:
+        return {n: (s.mean, s.std) for n, s in stats.items()}
+
+    def _iteration(self, ts: TrainState) -> tuple[TrainState, dict]:
+        cfg, ppo, env, learners = self.config, self.config.ppo, self.env, self.learners
+        key, k_roll, k_upd = jax.random.split(ts.key, 3)
+        scales = self._scales(ts.value_stats)
+        carry, traj = rollout(
+            env, learners, ts.params, scales, ts.carry, k_roll, ppo.rollout_length
+        )
+        last = values_of(learners, ts.params, scales, env.global_state(carry.env_state))
+        adv, ret = {}, {}
+        for _, _, a in learners.members():
+            adv[a], ret[a] = gae(
+                traj.reward[a],
+                traj.value[a],
+                last[a],
+                traj.valid[a],
+                traj.cont[a],
+                traj.boot[a],
+                ppo.gamma,
+                ppo.gae_lambda,
+            )
+        stats = dict(ts.value_stats)
+        if ppo.normalize_values:
+            for g in learners.groups:
+                name = "+".join(g)
+                rets = jnp.stack([ret[a] for a in g])
+                valid = jnp.stack([traj.valid[a] for a in g])
+                stats[name] = stats[name].merge(rets, valid)
+        batch = self._batch(traj, adv, ret, stats)
+        params, opt_state, diag = update(
+            ts.params, ts.opt_state, batch, k_upd, learners, self.optimizers, ppo
+        )
+        curriculum, done, success = ts.curriculum, traj.episode_done, traj.success
+        curriculum = jax.lax.fori_loop(
+            0, done.shape[0], lambda t, c: cur.record_episodes(c, done[t], success[t]), curriculum
+        )
+        if cfg.curriculum:
+            curriculum, _ = cur.update_level(
+                curriculum, env.n_levels, env.success_threshold, cfg.curriculum_regress
+            )
+        env_state = env.set_level(carry.env_state, curriculum.level)
+        carry = carry.replace(env_state=env_state)
+        new = TrainState(params, opt_state, carry, stats, curriculum, key, ts.iteration + 1)
+        return new, self._metrics(traj, diag, ts.curriculum.level, curriculum)
+
+    def _batch(self, traj: Transition, adv: dict, ret: dict, stats: dict) -> Batch:
+        ppo, learners = self.config.ppo, self.learners
+        advantage, returns, value = {}, {}, {}
+        for name, _, a in learners.members():
+            s = stats[name]
+            advantage[a] = adv[a]
+            if ppo.normalize_advantages:
+                mu = masked_mean(adv[a], traj.valid[a])
+                sd = jnp.sqrt(masked_mean((adv[a] - mu) ** 2, traj.valid[a]))
+                advantage[a] = (adv[a] - mu) / (sd + 1e-8)
+            returns[a] = (ret[a] - s.mean) / s.std
+            value[a] = (traj.value[a] - s.mean) / s.std
+        batch = Batch(
+            obs=traj.obs,
+            mpc_x0=traj.mpc_x0,
+            warm=traj.warm,
+            action=traj.action,
+            log_prob=traj.log_prob,
+            advantage=advantage,
+            returns=returns,
+            value=value,
+            valid=traj.valid,
+            global_state=traj.global_state,
+        )
+        # (T, W, ...) -> (T * W, ...)
+        return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+
+    def _metrics(self, traj: Transition, diag: dict, level, curriculum) -> dict:
+        done = traj.episode_done
+        n_done = jnp.sum(done)
+        per_done = lambda x: jnp.sum(jnp.where(done, x, 0.0)) / jnp.maximum(n_done, 1)  # noqa: E731
+        valid = jnp.stack([traj.valid[a] for a in self.env.agents])
+        rewards = jnp.stack([traj.reward[a] for a in self.env.agents])
+        conv = jnp.stack([traj.converged[a] for a in self.env.agents])
+        return {
+            "episodes": n_done,
+            "success_rate": per_done(traj.success.astype(jnp.float32)),
+            "episode_return": per_done(traj.episode_return),
+            "episode_length": per_done(traj.episode_length.astype(jnp.float32)),
+            "reward_per_step": masked_mean(rewards, valid),
+            "level": level,
+            "next_level": curriculum.level,
+            "window_success_rate": cur.success_rate(curriculum),
+            "mpc_nonconverged": 1.0 - masked_mean(conv.astype(jnp.float32), valid),
+            **{
+                ("mpc_nonconverged_update" if k == "mpc_nonconverged" else k): v
+                for k, v in diag.items()
+            },
+        }
+
+    def train(
+        self,
+        state: TrainState,
+        iterations: int,
+        progress_fn: Callable[[int, dict], None] | None = None,
+    ) -> TrainState:
+        """Run ``iterations`` iterations; ``progress_fn(world_steps, metrics)`` after each."""
+        for _ in range(iterations):
+            state, metrics = self.iteration(state)
+            if progress_fn is not None:
+                step = int(state.iteration) * self.config.world_steps_per_iteration
+                progress_fn(step, jax.device_get(metrics))
+        return state

@@ -1,0 +1,123 @@
+"""The PPO update: joint loss over all agents, epochs and minibatches as ``lax.scan``.
+
+One gradient of the joint loss (``marlmpc.mappo.losses``) covers every actor and critic; it
+is clipped by its global norm over all of them, then each policy group's own Adam applies
+its part. A group of agents sharing an actor is thus updated once, on the pooled batch of
+its agents, with the loss averaged over them.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from marlmpc.mappo.config import PPOConfig
+from marlmpc.mappo.learners import Learners
+from marlmpc.mappo.losses import actor_loss, critic_loss
+from marlmpc.policies import gaussian_entropy, gaussian_log_prob
+
+
+@struct.dataclass
+class Batch:
+    """Update samples; agent-keyed dicts of (B, ...) arrays, B = samples per agent."""
+
+    obs: dict
+    mpc_x0: dict
+    warm: dict
+    action: dict
+    log_prob: dict
+    advantage: dict
+    returns: dict  # targets, in the critic's (normalized) units
+    value: dict  # V_old, in the critic's units
+    valid: dict
+    global_state: jax.Array
+
+
+def joint_loss(
+    params: dict, batch: Batch, learners: Learners, cfg: PPOConfig
+) -> tuple[jax.Array, dict]:
+    """L(Theta, Phi) of the paper on one minibatch, with per-term diagnostics."""
+    total = 0.0
+    terms: dict[str, list] = {}
+    for group in learners.groups:
+        name = "+".join(group)
+        group_total = 0.0
+        outs = learners.act(params, name, batch.obs, batch.mpc_x0, batch.warm)
+        for index, agent in enumerate(group):
+            out = outs[agent]
+            logp = gaussian_log_prob(out.mean, out.log_std, batch.action[agent])
+            entropy = gaussian_entropy(out.log_std, logp.shape)
+            mask = batch.valid[agent]
+            l_actor, stats = actor_loss(
+                logp,
+                batch.log_prob[agent],
+                batch.advantage[agent],
+                entropy,
+                mask,
+                cfg.clip_eps,
+                cfg.entropy_coef,
+            )
+            v = learners.value(params, name, index, batch.global_state)
+            l_critic = critic_loss(
+                v, batch.value[agent], batch.returns[agent], mask, cfg.value_clip_eps
+            )
+            group_total = group_total + l_actor + cfg.value_coef * l_critic
+            stats["value_loss"] = l_critic
+            stats["mpc_nonconverged"] = 1.0 - jnp.mean(out.converged.astype(jnp.float32))
+            for k, val in stats.items():
+                terms.setdefault(k, []).append(val)
+        total = total + group_total / len(group)
+    diag = {k: jnp.mean(jnp.stack(v)) for k, v in terms.items()}
+    return total, diag
+
+
+def make_optimizers(learners: Learners, cfg: PPOConfig, total_steps: int) -> dict:
+    """One Adam per policy group, with the (optionally linearly decaying) learning rate."""
+    if cfg.lr_end is None:
+        lr = cfg.lr
+    else:
+        lr = optax.linear_schedule(cfg.lr, cfg.lr_end, max(1, total_steps))
+    return {name: optax.adam(lr) for name in learners.names}
+
+
+def update(
+    params: dict,
+    opt_state: dict,
+    batch: Batch,
+    key: jax.Array,
+    learners: Learners,
+    optimizers: dict,
+    cfg: PPOConfig,
+) -> tuple[dict, dict, dict]:
+    """``cfg.epochs`` passes of ``cfg.minibatches`` gradient steps; returns mean diagnostics."""
+    n = batch.global_state.shape[0]
+    if n % cfg.minibatches:
+        raise ValueError(f"{n} samples do not split into {cfg.minibatches} equal minibatches")
+    size = n // cfg.minibatches
+    grad_fn = jax.value_and_grad(joint_loss, has_aux=True)
+
+    def step(carry, mb: Batch):
+        p, o = carry
+        (loss, diag), grads = grad_fn(p, mb, learners, cfg)
+        norm = optax.tree.norm(grads)
+        scale = jnp.minimum(1.0, cfg.max_grad_norm / (norm + 1e-12))
+        grads = jax.tree.map(lambda g: g * scale, grads)
+        new_p, new_o = {}, {}
+        for name, opt in optimizers.items():
+            upd, new_o[name] = opt.update(grads[name], o[name], p[name])
+            new_p[name] = optax.apply_updates(p[name], upd)
+        return (new_p, new_o), {**diag, "loss": loss, "grad_norm": norm}
+
+    def epoch(carry, k):
+        perm = jax.random.permutation(k, n)
+        shuffled = jax.tree.map(
+            lambda x: x[perm].reshape((cfg.minibatches, size) + x.shape[1:]), batch
+        )
+        return jax.lax.scan(step, carry, shuffled)
+
+    (params, opt_state), diag = jax.lax.scan(
+        epoch, (params, opt_state), jax.random.split(key, cfg.epochs)
+    )
+    return params, opt_state, jax.tree.map(jnp.mean, diag)

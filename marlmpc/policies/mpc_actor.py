@@ -1,0 +1,208 @@
+"""The MPC actor of MA-AC-MPC: MLP -> bounded MPC cost parameters -> MPC -> Gaussian mean.
+
+The network's outputs pass through a sigmoid s in (0, 1) and are mapped to the MPC's
+least-squares cost (``marlmpc.mpc.LSCost``) for the horizon N:
+
+* stage-wise and terminal diagonal weights ``W = 10^(lo + s (hi - lo))``;
+* state references: components marked *relative* (positions; headings) are the MPC's
+  current state plus an offset ``offset * (2 s - 1)``; the others lie in
+  ``[ref_low, ref_high]`` (``ref_low + s (ref_high - ref_low)``);
+* control references span the input box ``[u_lower, u_upper]``.
+
+The MPC's first control u0 (physical units) is normalized to [-1, 1] with the agent's
+action bounds and is the mean of a Gaussian with a learned state-independent log-std.
+The solver is warm-started from the previous solution of the same world (``warm``); a
+fresh episode starts from the input references, as ``marlmpc.mpc.solve`` does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from marlmpc.mpc import OCP, LSCost, SolverSettings, quadrotor_ocp, rover_ocp, solve
+from marlmpc.policies.actors import ActorOutput
+from marlmpc.policies.networks import mlp_apply, mlp_init
+
+# Per MPC model: (offset scale of each state component, 0 = absolute reference; absolute
+# reference low; absolute reference high). ``None`` entries in the scale take the
+# position offset.
+_REFERENCE_BOUNDS = {
+    # [px, py, pz (m), roll, pitch, yaw (rad), vx, vy, vz (m/s), roll/pitch/yaw rates (rad/s)]
+    "quadrotor": (
+        (None, None, None, 0, 0, 0, 0, 0, 0, 0, 0, 0),
+        (0, 0, 0, -0.5, -0.5, -0.5, -2, -2, -2, -2, -2, -2),
+        (0, 0, 0, 0.5, 0.5, 0.5, 2, 2, 2, 2, 2, 2),
+    ),
+    # [x, y (m), theta (rad), vx, vy (m/s, body), omega (rad/s)]; heading offset +-0.5 rad
+    "rover": (
+        (None, None, 0.5, 0, 0, 0),
+        (0, 0, 0, -1, -1, -5),
+        (0, 0, 0, 1, 1, 5),
+    ),
+}
+# Velocity components of each model's state: the untrained actor weights them most.
+_VELOCITY = {"quadrotor": (6, 7, 8), "rover": (3, 4, 5)}
+
+
+@dataclass(frozen=True, eq=False)
+class MPCActor:
+    """Hierarchical actor: planner MLP on the observation, MPC on the agent's own model.
+
+    Attributes:
+        obs_dim: observation length.
+        ocp: the agent's MPC problem (its input box equals the agent's action bounds).
+        action_low, action_high: (act_dim,) physical values of actions -1 and +1.
+        rel_scale: (nx,) offset half-width of relative state references, 0 = absolute.
+        ref_low, ref_high: (nx,) bounds of absolute state references.
+        weight_log10_range: (lo, hi) of the weights' base-10 logarithm.
+        hidden: hidden widths of the planner MLP.
+        log_std_init: initial log-std.
+        settings: MPC solver settings.
+        init_sigmoid: (n_params,) sigmoid values the untrained network outputs (through
+            its output bias), or None for 0.5 everywhere.
+    """
+
+    obs_dim: int
+    ocp: OCP
+    action_low: np.ndarray
+    action_high: np.ndarray
+    rel_scale: np.ndarray
+    ref_low: np.ndarray
+    ref_high: np.ndarray
+    weight_log10_range: tuple[float, float] = (-2.0, 2.0)
+    hidden: tuple[int, ...] = (256, 256)
+    log_std_init: float = -0.5
+    settings: SolverSettings = SolverSettings()
+    init_sigmoid: np.ndarray | None = None
+
+    @property
+    def act_dim(self) -> int:
+        return self.ocp.nu
+
+    @property
+    def n_params(self) -> int:
+        """Network outputs: N stage references and weights of [x, u], terminal ones of x."""
+        nx, nu, n = self.ocp.nx, self.ocp.nu, self.ocp.horizon
+        return 2 * n * (nx + nu) + 2 * nx
+
+    def init(self, key: jax.Array) -> dict:
+        net = mlp_init(key, (self.obs_dim, *self.hidden, self.n_params), out_gain=0.01)
+        if self.init_sigmoid is not None:
+            s = np.clip(self.init_sigmoid, 1e-3, 1 - 1e-3)
+            last = {**net["layers"][-1], "b": jnp.asarray(np.log(s / (1 - s)), jnp.float32)}
+            net = {"layers": (*net["layers"][:-1], last)}
+        return {"net": net, "log_std": jnp.full((self.act_dim,), self.log_std_init, jnp.float32)}
+
+    def cold_start(self, batch: int) -> dict:
+        """Warm start of fresh episodes: no previous solution (``ok`` false)."""
+        n, nu = self.ocp.horizon, self.ocp.nu
+        return {"u": jnp.zeros((batch, n, nu), jnp.float32), "ok": jnp.zeros((batch,), bool)}
+
+    def cost(self, raw: jax.Array, x0: jax.Array) -> LSCost:
+        """Cost parameters from the network's raw outputs (B, n_params) at MPC states (B, nx)."""
+        nx, nu, n = self.ocp.nx, self.ocp.nu, self.ocp.horizon
+        ny = nx + nu
+        s = jax.nn.sigmoid(raw)
+        s_ref, s_w = s[:, : n * ny].reshape(-1, n, ny), s[:, n * ny : 2 * n * ny].reshape(-1, n, ny)
+        s_ref_n, s_w_n = s[:, 2 * n * ny : 2 * n * ny + nx], s[:, 2 * n * ny + nx :]
+        dt = raw.dtype
+        rel = jnp.asarray(self.rel_scale, dt)
+        lo, hi = jnp.asarray(self.ref_low, dt), jnp.asarray(self.ref_high, dt)
+        is_rel = jnp.asarray(self.rel_scale > 0)
+
+        def state_ref(sx, x):
+            return jnp.where(is_rel, x + rel * (2.0 * sx - 1.0), lo + sx * (hi - lo))
+
+        u_lo, u_hi = jnp.asarray(self.ocp.u_lower, dt), jnp.asarray(self.ocp.u_upper, dt)
+        yref = jnp.concatenate(
+            [state_ref(s_ref[..., :nx], x0[:, None, :]), u_lo + s_ref[..., nx:] * (u_hi - u_lo)],
+            axis=-1,
+        )
+        w_lo, w_hi = self.weight_log10_range
+        weight = lambda z: 10.0 ** (w_lo + z * (w_hi - w_lo))  # noqa: E731
+        return LSCost(yref=yref, W=weight(s_w), yref_N=state_ref(s_ref_n, x0), W_N=weight(s_w_n))
+
+    def __call__(self, params: dict, obs: jax.Array, mpc_x0: jax.Array, warm: dict) -> ActorOutput:
+        """obs (B, obs_dim), mpc_x0 (B, nx), warm from ``cold_start`` or a previous call."""
+        x0 = mpc_x0.astype(obs.dtype)
+        cost = self.cost(mlp_apply(params["net"], obs), x0)
+        nx = self.ocp.nx
+        u_ref = jnp.clip(cost.yref[..., nx:], self.ocp.u_lower, self.ocp.u_upper)
+        init = jnp.where(warm["ok"][:, None, None], warm["u"].astype(x0.dtype), u_ref)
+        sol = solve(self.ocp, x0, cost, init=init, settings=self.settings)
+        lo = jnp.asarray(self.action_low, x0.dtype)
+        hi = jnp.asarray(self.action_high, x0.dtype)
+        mean = jnp.clip(2.0 * (sol.u[:, 0, :] - lo) / (hi - lo) - 1.0, -1.0, 1.0)
+        warm_next = {"u": jax.lax.stop_gradient(sol.u), "ok": jnp.ones_like(warm["ok"])}
+        return ActorOutput(mean, params["log_std"], warm_next, sol.converged)
+
+
+def make_mpc_actor(
+    obs_dim: int,
+    model: str,
+    action_low,
+    action_high,
+    hidden: tuple[int, ...] = (256, 256),
+    log_std_init: float = -0.5,
+    horizon: int = 2,
+    dt: float = 0.02,
+    weight_log10_range: tuple[float, float] = (-2.0, 2.0),
+    position_offset: float = 0.25,
+    drone_mass: float = 0.0406,
+    iterations: int | None = None,
+    velocity_prior: float | None = 0.9,
+) -> MPCActor:
+    """MPC actor for the agent's model ("quadrotor" or "rover") and action bounds.
+
+    ``velocity_prior``: if set, the untrained actor's weights on velocity states sit at this
+    fraction s of the weight range (on the log scale) and its weights on controls at
+    1 - s, with zero velocity references: the initial policy is then a velocity-damping
+    (hover / stand-still) controller rather than one that merely holds the input
+    references. None starts every output at s = 0.5.
+    """
+    if model == "quadrotor":
+        ocp = quadrotor_ocp(horizon=horizon, dt=dt, mass=drone_mass)
+    elif model == "rover":
+        ocp = rover_ocp(horizon=horizon, dt=dt)
+    else:
+        raise ValueError(f"no MPC model {model!r}; known: {', '.join(_REFERENCE_BOUNDS)}")
+    low = np.asarray(action_low, np.float64)
+    high = np.asarray(action_high, np.float64)
+    if low.shape != (ocp.nu,) or high.shape != (ocp.nu,):
+        raise ValueError(f"{model} MPC has {ocp.nu} controls, action bounds have {low.shape}")
+    if not (np.allclose(low, ocp.u_lower) and np.allclose(high, ocp.u_upper)):
+        # The MPC's input box is the agent's action range, so u0 maps into [-1, 1].
+        ocp = dataclasses.replace(ocp, u_lower=low, u_upper=high)
+    scale, ref_lo, ref_hi = (np.asarray(v, np.float64) for v in _REFERENCE_BOUNDS[model])
+    scale = np.where(np.isnan(scale), position_offset, scale)
+    settings = SolverSettings() if iterations is None else SolverSettings(iterations=iterations)
+    init_s = None
+    if velocity_prior is not None:
+        nx, nu, n = ocp.nx, ocp.nu, ocp.horizon
+        ny = nx + nu
+        stage_w = np.full((n, ny), 0.5)
+        stage_w[:, list(_VELOCITY[model])] = velocity_prior
+        stage_w[:, nx:] = 1.0 - velocity_prior
+        terminal_w = np.full(nx, 0.5)
+        terminal_w[list(_VELOCITY[model])] = velocity_prior
+        refs = np.full(n * ny, 0.5)
+        init_s = np.concatenate([refs, stage_w.reshape(-1), np.full(nx, 0.5), terminal_w])
+    return MPCActor(
+        obs_dim=obs_dim,
+        ocp=ocp,
+        action_low=low,
+        action_high=high,
+        rel_scale=scale,
+        ref_low=ref_lo,
+        ref_high=ref_hi,
+        weight_log10_range=tuple(weight_log10_range),
+        hidden=tuple(hidden),
+        log_std_init=log_std_init,
+        settings=settings,
+        init_sigmoid=init_s,
+    )

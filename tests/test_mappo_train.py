@@ -1,0 +1,159 @@
+"""Whole training runs on the toy env: determinism, resume, NaN guard, presets, curriculum."""
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from toy_env import ToyEnv, toy_config
+
+from marlmpc.mappo import run
+from marlmpc.mappo.config import TrainConfig, override
+from marlmpc.mappo.presets import load_preset, preset_names
+from marlmpc.mappo.trainer import MAPPO
+
+TIMING = ("iteration_s", "world_steps_per_s")
+
+
+def _rows(run_dir):
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in run.read_metrics(run_dir)]
+
+
+@pytest.fixture(scope="module")
+def algo():
+    """One compiled MAPPO shared by the run tests (compiling dominates their time)."""
+    return MAPPO(ToyEnv(n_worlds=8), toy_config(checkpoint_every=2))
+
+
+def _train(tmp_path, name, algo, seed=0, **kw):
+    config = dataclasses.replace(algo.config, name=name, seed=seed)
+    run_dir = run.prepare_run_dir(config, tmp_path)
+    return run_dir, run.run_training(config, run_dir, algo=algo, **kw)
+
+
+def test_same_seed_same_metrics_and_resume_is_exact(tmp_path, algo):
+    full_dir, full = _train(tmp_path, "full", algo)
+    again_dir, _ = _train(tmp_path, "again", algo)
+    assert full.stopped == "done" and len(_rows(full_dir)) == algo.config.iterations == 4
+    assert _rows(full_dir) == _rows(again_dir)
+    other_dir, _ = _train(tmp_path, "other", algo, seed=1)
+    assert _rows(other_dir) != _rows(full_dir)
+
+    # Stop after 2 iterations (as an interrupted run would), then resume from the checkpoint.
+    part_dir, part = _train(tmp_path, "part", algo, max_iterations=2)
+    assert int(part.state.iteration) == 2
+    resumed_config = run.load_run_config(part_dir)
+    assert resumed_config == dataclasses.replace(algo.config, name="part")
+    res = run.run_training(resumed_config, part_dir, resume=True, algo=algo)
+    assert int(res.state.iteration) == 4
+    assert _rows(part_dir) == [dict(r) for r in _rows(full_dir)]
+    leaves = lambda s: jax.tree.leaves(s.params)  # noqa: E731
+    for x, y in zip(leaves(res.state), leaves(full.state), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_run_dir_is_never_overwritten_without_force(tmp_path):
+    config = toy_config(name="keep")
+    run.prepare_run_dir(config, tmp_path)
+    (tmp_path / "keep" / "marker").write_text("x")
+    with pytest.raises(FileExistsError, match="--force"):
+        run.prepare_run_dir(config, tmp_path)
+    run.prepare_run_dir(config, tmp_path, force=True)
+    assert not (tmp_path / "keep" / "marker").exists()
+
+
+def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, algo, monkeypatch):
+    config = dataclasses.replace(algo.config, name="nan", checkpoint_every=100)
+    run_dir = run.prepare_run_dir(config, tmp_path)
+    real = algo.iteration
+
+    def poisoned(ts):
+        new, metrics = real(ts)
+        bad = jnp.nan if int(ts.iteration) >= 2 else metrics["loss"]
+        return new, {**metrics, "loss": bad}
+
+    monkeypatch.setattr(algo, "iteration", poisoned)
+    with pytest.raises(run.TrainingDiverged, match="loss became NaN/inf in iteration 3"):
+        run.run_training(config, run_dir, algo=algo)
+    meta = run.checkpoint.load(run_dir, algo.init())[1]
+    assert meta["iteration"] == 2 and len(run.read_metrics(run_dir)) == 2
+
+
+def test_keyboard_interrupt_saves_a_checkpoint(tmp_path, algo):
+    config = dataclasses.replace(algo.config, name="ctrl_c", checkpoint_every=100)
+    run_dir = run.prepare_run_dir(config, tmp_path)
+    seen = []
+
+    def progress(step, row):
+        seen.append(step)
+        if len(seen) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run.run_training(config, run_dir, algo=algo, progress_fn=progress)
+    assert run.checkpoint.load(run_dir, algo.init())[1]["iteration"] == 3
+
+
+def test_metrics_are_finite_and_named(tmp_path, algo):
+    run_dir, res = _train(tmp_path, "metrics", algo)
+    row = run.read_metrics(run_dir)[-1]
+    for key in (
+        "success_rate", "level", "episode_length", "episode_return", "policy_loss", "value_loss",
+        "entropy", "mpc_nonconverged", "world_steps_per_s", "loss", "grad_norm",
+    ):  # fmt: skip
+        assert key in row and math.isfinite(row[key]), key
+    assert row["world_steps"] == 4 * 8 * 16
+    assert (run_dir / "tb").is_dir() and (run_dir / "config.yaml").exists()
+
+
+def test_curriculum_advances_on_success():
+    """With an easy goal every episode succeeds, so the level rises once per full window."""
+    env = ToyEnv(n_worlds=8, goal_radius=0.6)  # spawn at 0.4 m: success at the first step
+    config = toy_config(curriculum_window=8)
+    algo = MAPPO(env, config)
+    ts = algo.init()
+    ts, m = algo.iteration(ts)
+    assert float(m["success_rate"]) == 1.0 and int(m["level"]) == 1
+    assert int(ts.curriculum.level) == 2 and int(ts.carry.env_state.level) == 2
+
+
+def test_presets_load_and_bad_names_fail_clearly():
+    names = preset_names()
+    for expected in (
+        "pursuit_evasion_mpc", "pursuit_evasion_mlp_256x2", "pursuit_evasion_mlp_512x2",
+        "pursuit_evasion_mlp_512x3", "landing_mpc", "landing_mlp",
+    ):  # fmt: skip
+        assert expected in names
+    cfg = load_preset("pursuit_evasion_mlp_512x3")
+    assert cfg.actor.hidden == (512, 512, 512) and cfg.env == "pursuit_evasion"
+    assert cfg.name == "pursuit_evasion_mlp_512x3" and cfg.ppo.lr_end == 1e-5
+    assert load_preset("landing_mpc").actor.kind == "mpc"
+    assert load_preset("landing_mpc", {"ppo": {"lr": 1e-4}}).ppo.lr == 1e-4
+    with pytest.raises(KeyError, match="unknown preset 'landing_mcp'.*landing_mpc"):
+        load_preset("landing_mcp")
+    with pytest.raises(KeyError, match=r"override\.ppo: unknown field 'learning_rate'"):
+        load_preset("landing_mpc", {"ppo": {"learning_rate": 1e-4}})
+    with pytest.raises(TypeError, match="ppo.epochs: expected int"):
+        override(TrainConfig(), {"ppo": {"epochs": "four"}})
+
+
+def test_bad_settings_fail_clearly():
+    env = ToyEnv(n_worlds=8)
+    with pytest.raises(ValueError, match="must split into ppo.minibatches = 3"):
+        MAPPO(env, toy_config(ppo={"minibatches": 3}))
+    with pytest.raises(ValueError, match="env has 8 worlds but ppo.n_worlds = 16"):
+        MAPPO(env, toy_config(ppo={"n_worlds": 16}))
+    with pytest.raises(ValueError, match="actor.kind must be 'mlp' or 'mpc', got 'rnn'"):
+        MAPPO(env, toy_config(actor={"kind": "rnn"}))
+    with pytest.raises(ValueError, match="level 9 outside"):
+        MAPPO(env, toy_config(level=9))
+
+
+def test_iteration_returns_a_state_of_the_same_types(algo):
+    """Same shapes, dtypes and weak types in and out, so iterations never recompile."""
+    state = algo.init()
+    new, _ = algo.iteration(state)
+    types = lambda s: [jax.typeof(x) for x in jax.tree.leaves(s)]  # noqa: E731
+    assert types(new) == types(state)

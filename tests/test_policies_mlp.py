@@ -1,0 +1,48 @@
+"""The MLP Gaussian actor, the critic and the Gaussian helpers."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from marlmpc.policies import Critic, MLPActor, gaussian_entropy, gaussian_log_prob, mlp_init
+
+
+@pytest.mark.parametrize("hidden", [(256, 256), (512, 512), (512, 512, 512)])
+def test_mlp_actor_sizes_and_learned_log_std(hidden):
+    actor = MLPActor(obs_dim=52, act_dim=4, hidden=hidden, log_std_init=-0.7)
+    params = actor.init(jax.random.key(0))
+    widths = [layer["w"].shape for layer in params["net"]["layers"]]
+    assert widths == list(zip((52, *hidden), (*hidden, 4), strict=True))
+    np.testing.assert_allclose(params["log_std"], np.full(4, -0.7))
+    out = actor(params, jnp.ones((5, 52)), jnp.zeros((5, 12)), actor.cold_start(5))
+    assert out.mean.shape == (5, 4) and out.converged.all()
+
+    # The log-std is a parameter: the log-prob's gradient reaches it.
+    def log_prob(p):
+        mean = actor(p, jnp.ones((5, 52)), None, ()).mean
+        return gaussian_log_prob(mean, p["log_std"], jnp.zeros((5, 4))).sum()
+
+    g = jax.grad(log_prob)(params)
+    assert np.all(np.abs(np.asarray(g["log_std"])) > 0)
+
+
+def test_gaussian_log_prob_and_entropy_match_closed_form():
+    rng = np.random.default_rng(0)
+    mean, a = rng.normal(size=(7, 3)), rng.normal(size=(7, 3))
+    log_std = np.array([-1.0, 0.0, 0.5])
+    std = np.exp(log_std)
+    expected = np.sum(-0.5 * ((a - mean) / std) ** 2 - np.log(std * np.sqrt(2 * np.pi)), -1)
+    np.testing.assert_allclose(gaussian_log_prob(mean, log_std, a), expected, rtol=1e-5)
+    ent = np.sum(0.5 * np.log(2 * np.pi * np.e * std**2))
+    np.testing.assert_allclose(
+        gaussian_entropy(jnp.asarray(log_std), (7,)), np.full(7, ent), rtol=1e-5
+    )
+
+
+def test_critic_and_bad_sizes():
+    critic = Critic(state_dim=24, hidden=(64, 64))
+    v = critic(critic.init(jax.random.key(1)), jnp.ones((9, 24)))
+    assert v.shape == (9,)
+    with pytest.raises(ValueError, match="MLP sizes"):
+        mlp_init(jax.random.key(0), (3, 0, 2))

@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
+from pathlib import Path
+from typing import Literal
+
+import tyro.conf
 
 from marlmpc import __version__
 
@@ -19,7 +23,266 @@ _DESCRIPTION = (
 
 def _commands() -> dict[str, Callable[..., object]]:
     """Subcommand name -> function; tyro turns each signature into its options."""
-    return {}
+    return {
+        "quickstart": quickstart,
+        "train": _train_command(),
+        "eval": evaluate,
+        "sweep-mass": sweep_mass,
+        "plot": plot,
+        "trajectories": trajectories,
+        "bench": bench,
+        "render": render,
+        "report": report,
+    }
+
+
+def _task(fn: Callable[..., object], *args: object):
+    """Run ``fn(*args)``; a missing run, checkpoint or result exits with its message."""
+    try:
+        return fn(*args)
+    except FileNotFoundError as e:
+        sys.exit(f"marlmpc: {e}")
+
+
+def evaluate(
+    run: tyro.conf.Positional[Path],
+    episodes: int = 100,
+    level: int | None = None,
+    seed: int = 0,
+    randomize: bool = False,
+    rows: int = 5,
+    out: Path | None = None,
+) -> None:
+    """Evaluate a run with deterministic actions: win / landing rates, JSON and a table.
+
+    Args:
+        run: run directory (runs/<name>).
+        episodes: evaluation episodes (one per world, all in one batch).
+        level: curriculum level (default: the level the checkpoint reached).
+        seed: seed of the episodes' spawns.
+        randomize: keep the level's mass/inertia/disturbance randomization on.
+        rows: landing trials printed in the Table 5 block (all are in the JSON).
+        out: JSON path (default RUN/eval/eval_level<K>_seed<S>.json).
+    """
+    from marlmpc.viz.tasks import run_eval
+
+    _, path, table = _task(run_eval, run, episodes, level, seed, randomize, out, rows)
+    print(table)
+    print(f"\nwrote {path}")
+
+
+def sweep_mass(
+    runs: tyro.conf.Positional[tuple[Path, ...]],
+    compare: bool = False,
+    episodes: int = 1000,
+    seed: int = 0,
+    out: Path | None = None,
+) -> None:
+    """Mass-robustness sweep (11 x 11 evader masses, 30.6-50.6 g): CSV, JSON, heatmap.
+
+    Args:
+        runs: one run directory; with --compare, two (A and B).
+        compare: draw Figure 4 (A, B, A - B) from the two runs' sweeps (computed if missing).
+        episodes: episodes per grid cell.
+        seed: seed of the spawns (the same in every cell).
+        out: output folder (one run) or PNG path (--compare); default RUN/eval.
+    """
+    from marlmpc.viz.tasks import run_sweep, sweep_compare
+
+    if compare:
+        if len(runs) != 2:
+            sys.exit(f"sweep-mass --compare needs two run directories, got {len(runs)}")
+        print(f"wrote {_task(sweep_compare, runs[0], runs[1], out, episodes, seed)}")
+        return
+    if len(runs) != 1:
+        sys.exit(f"sweep-mass takes one run directory (or --compare A B), got {len(runs)}")
+
+    def progress(cell: int, cells: int, seconds: float) -> None:
+        print(f"cell {cell}/{cells}  {seconds:.0f} s", flush=True)
+
+    result, paths = _task(run_sweep, runs[0], episodes, seed, out, progress)
+    print(f"{result['seconds']:.0f} s; wrote " + ", ".join(map(str, paths)))
+
+
+def plot(runs: tyro.conf.Positional[tuple[Path, ...]], out: Path | None = None) -> None:
+    """Training curves of runs on shared axes (paper Figures 3 and 7).
+
+    Args:
+        runs: run directories.
+        out: output folder (default: the first run's eval/).
+    """
+    from marlmpc.viz.tasks import run_plots
+
+    for path in _task(run_plots, list(runs), out):
+        print(f"wrote {path}")
+
+
+def trajectories(
+    run: tyro.conf.Positional[Path],
+    trials: int = 5,
+    level: int | None = None,
+    seed: int = 0,
+    out: Path | None = None,
+) -> None:
+    """3D trajectory figure of evaluation episodes (paper Figures 5 and 9).
+
+    Args:
+        run: run directory.
+        trials: episodes drawn (landing); pursuit-evasion draws the first.
+        level: curriculum level (default: the checkpoint's).
+        seed: seed of the spawns.
+        out: PNG path (default RUN/eval/trajectories_<env>.png).
+    """
+    from marlmpc.viz.tasks import run_trajectories
+
+    print(f"wrote {_task(run_trajectories, run, trials, level, seed, out)}")
+
+
+def bench(
+    benchmark: tyro.conf.Positional[Literal["inference", "mpc"]],
+    runs: tyro.conf.Positional[tuple[Path, ...]] = (),
+    repeats: int = 200,
+    out: Path | None = None,
+    quick: bool = False,
+) -> None:
+    """Benchmarks; "inference": the paper's Table 4 (net sizes, training, inference time).
+
+    "mpc": MPC layer vs a 2x256 MLP (benchmarks/mpc.py of a source checkout).
+
+    Args:
+        benchmark: which benchmark to run.
+        runs: run directories (inference).
+        repeats: timed batch-1 actor calls per actor (inference) or timed calls (mpc).
+        out: JSON path (default: the first run's eval/inference.json).
+        quick: mpc only: skip batch 4096.
+    """
+    if benchmark == "mpc":
+        _bench_mpc(quick, repeats)
+    if benchmark == "inference":
+        from marlmpc.viz.tasks import run_bench_inference
+
+        if not runs:
+            sys.exit("bench inference needs at least one run directory")
+        _, table, path = _task(run_bench_inference, list(runs), repeats, out)
+        print(table)
+        print(f"\nwrote {path}")
+
+
+def _bench_mpc(quick: bool, repeats: int) -> None:
+    import runpy
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "mpc.py"
+    if not script.is_file():
+        sys.exit(f"bench mpc needs a source checkout: {script} not found")
+    runpy.run_path(str(script))["main"](quick=quick, repeats=min(repeats, 20))
+
+
+def render(
+    run: tyro.conf.Positional[Path],
+    out: Path = Path("episode.mp4"),
+    level: int | None = None,
+    seed: int = 0,
+    every: int = 2,
+    width: int = 640,
+    height: int = 360,
+    max_seconds: float | None = None,
+) -> None:
+    """MuJoCo offscreen video of one evaluation episode (mp4) plus a still PNG.
+
+    Uses MUJOCO_GL (default egl; osmesa needs libOSMesa).
+
+    Args:
+        run: run directory.
+        out: mp4 path; the still is written next to it as .png.
+        level: curriculum level (default: the checkpoint's).
+        seed: seed of the spawn.
+        every: render every n-th 50 Hz step (2: 25 fps, real time).
+        width: frame width in pixels.
+        height: frame height in pixels.
+        max_seconds: render only the first seconds of the episode.
+    """
+    from marlmpc.viz.tasks import run_render
+
+    video, still, frames = _task(
+        run_render, run, out, level, seed, every, width, height, max_seconds
+    )
+    print(f"wrote {video} ({frames} frames) and {still}")
+
+
+def report(
+    runs: tyro.conf.Positional[tuple[Path, ...]],
+    out: Path = Path("report"),
+    episodes: int = 100,
+    seed: int = 0,
+    repeats: int = 100,
+) -> None:
+    """Markdown + HTML report of runs: curves, evaluation, trajectories, sweeps, Table 4.
+
+    Args:
+        runs: run directories.
+        out: output folder (report.md, report.html and the figures).
+        episodes: evaluation episodes per run.
+        seed: seed of the evaluation.
+        repeats: timed calls per actor for the inference table.
+    """
+    from marlmpc.viz.tasks import run_report
+
+    md, page = _task(run_report, list(runs), out, episodes, seed, repeats)
+    print(f"wrote {md} and {page}")
+
+
+def quickstart(runs: Path = Path("runs"), minutes: float = 6.0) -> None:
+    """Train MPC actors on the landing task's first level, evaluate, plot (<= 10 min on CPU).
+
+    Writes runs/quickstart/ (replacing an earlier quickstart): metrics, TensorBoard,
+    checkpoint, evaluation.json and training_curve.png, and prints where they are.
+
+    Args:
+        runs: parent folder of the run directory.
+        minutes: training wall time (compilation included), before evaluation.
+    """
+    from marlmpc.mappo.commands import quickstart_command
+
+    sys.exit(quickstart_command(runs, minutes))
+
+
+def _train_command() -> Callable[..., None]:
+    """``train``, whose first argument picks a preset from configs/ (one subcommand each)."""
+    from typing import Annotated
+
+    from marlmpc.mappo.config import TrainConfig
+    from marlmpc.mappo.presets import load_preset, preset_names
+
+    presets = tyro.extras.subcommand_type_from_defaults(
+        {name: load_preset(name) for name in preset_names()}, prefix_names=False
+    )
+
+    def train(
+        config: TrainConfig = TrainConfig(name=""),  # noqa: B008 - "no preset named"
+        resume: tyro.conf.CascadeSubcommandArgs[Path | None] = None,
+        force: tyro.conf.CascadeSubcommandArgs[bool] = False,
+        runs: tyro.conf.CascadeSubcommandArgs[Path] = Path("runs"),
+    ) -> None:
+        """Train MAPPO: marlmpc train PRESET [--field value ...] | marlmpc train --resume RUN.
+
+        Writes runs/<name>/: config.yaml, metrics.csv, tb/ and checkpoints. Ctrl-C saves a
+        checkpoint; a NaN loss stops the run and keeps the last good one.
+
+        Args:
+            config: the preset (configs/<PRESET>.yaml); its fields follow as --ppo.lr etc.
+            resume: continue the run in this directory from its checkpoint.
+            force: overwrite an existing run directory.
+            runs: parent folder of run directories.
+        """
+        from marlmpc.mappo.commands import train_command
+
+        sys.exit(train_command(config, resume, force, runs))
+
+    train.__annotations__ = {
+        **train.__annotations__,
+        "config": Annotated[presets, tyro.conf.arg(name="")],
+    }
+    return train
 
 
 def main(argv: list[str] | None = None) -> None:

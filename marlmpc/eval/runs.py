@@ -1,0 +1,91 @@
+"""Rebuilding a trained run from its directory: config, environment, actors and parameters.
+
+Uses the run layout of ``marlmpc.mappo.run`` (``config.yaml``, ``metrics.csv``,
+``checkpoint.npz`` + ``checkpoint.json``) and its loading functions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from marlmpc.mappo import checkpoint
+from marlmpc.mappo.config import TrainConfig
+from marlmpc.mappo.learners import Learners
+from marlmpc.mappo.run import CONFIG, load_run_config, make_env
+
+
+@dataclass(frozen=True)
+class LoadedRun:
+    """A trained run, ready to act.
+
+    Attributes:
+        run_dir: the run directory.
+        config: its resolved TrainConfig.
+        learners: actors and critics (settings) built from the config.
+        params: {group: {"actor": ..., "critic": ...}} from the checkpoint.
+        level: curriculum level (1-based) reached when the checkpoint was written.
+        meta: the checkpoint's JSON side file (iteration, world_steps, ...).
+    """
+
+    run_dir: Path
+    config: TrainConfig
+    learners: Learners
+    params: dict
+    level: int
+    meta: dict[str, Any]
+
+    @property
+    def name(self) -> str:
+        return self.config.name or self.run_dir.name
+
+
+def require_checkpoint(run_dir: Path) -> Path:
+    """The checkpoint file of ``run_dir``; raises FileNotFoundError naming what is missing."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"run directory {run_dir} does not exist")
+    if not (run_dir / CONFIG).exists():
+        raise FileNotFoundError(f"{run_dir} is not a run directory: it has no {CONFIG}")
+    path = run_dir / checkpoint.CHECKPOINT
+    if not path.exists():
+        raise FileNotFoundError(
+            f"run directory {run_dir} has no checkpoint ({path} is missing): train it"
+            " (marlmpc train) or let it reach its first checkpoint"
+        )
+    return path
+
+
+def load_run(run_dir: Path) -> LoadedRun:
+    """Config, learners and trained parameters of ``run_dir``.
+
+    Raises:
+        FileNotFoundError: no such directory, no config.yaml, or no checkpoint (the message
+            names the path).
+    """
+    from marlmpc.mappo.trainer import MAPPO
+
+    run_dir = Path(run_dir)
+    require_checkpoint(run_dir)
+    config = load_run_config(run_dir)
+    # The template state must have the training shapes (worlds, warm starts) to restore.
+    algo = MAPPO(make_env(config), config)
+    state, meta = checkpoint.load(run_dir, algo.init())
+    return LoadedRun(
+        run_dir=run_dir,
+        config=config,
+        learners=algo.learners,
+        params=state.params,
+        level=int(state.curriculum.level),
+        meta=meta,
+    )
+
+
+def eval_env(config: TrainConfig, n_worlds: int, level: int, randomize: bool = False, **extra):
+    """The run's environment rebuilt for evaluation: ``n_worlds`` worlds at ``level``,
+    randomization on or off, further config overrides in ``extra``."""
+    from marlmpc.envs import make
+
+    kwargs = {**config.env_kwargs, "n_worlds": n_worlds, "level": level, "randomize": randomize}
+    return make(config.env, **{**kwargs, **extra})

@@ -1,0 +1,87 @@
+"""Training curves from ``metrics.csv``: the paper's Figure 3 (mean total reward, success
+rate and curriculum level against environment steps, runs on shared axes) and Figure 7
+(success rate, smoothed and raw, with dashed lines where the curriculum advanced)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from marlmpc.viz.figures import Figure, new_figure
+
+Rows = list[dict[str, float]]
+
+
+def column(rows: Rows, name: str) -> np.ndarray:
+    """One metrics column as an array; raises KeyError naming the columns that exist."""
+    if rows and name not in rows[0]:
+        raise KeyError(f"metrics.csv has no column {name!r}; it has {', '.join(rows[0])}")
+    return np.asarray([r[name] for r in rows], float)
+
+
+def smooth(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average over up to ``window`` points (same length as ``x``)."""
+    if window <= 1 or len(x) == 0:
+        return x
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    idx = np.arange(1, len(x) + 1)
+    lo = np.maximum(idx - window, 0)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+def _with_episodes(rows: Rows) -> Rows:
+    """Rows of iterations in which at least one episode ended (rates are defined)."""
+    return [r for r in rows if r.get("episodes", 1.0) > 0]
+
+
+def level_advances(rows: Rows) -> np.ndarray:
+    """World steps at which the curriculum level rose."""
+    steps, level = column(rows, "world_steps"), column(rows, "level")
+    up = np.flatnonzero(np.diff(level) > 0) + 1
+    return steps[up]
+
+
+def training_curves_figure(
+    runs: dict[str, Rows], success_label: str = "success rate", window: int = 5
+) -> Figure:
+    """Figure 3: three stacked panels (mean total reward, success rate, curriculum level)
+    against environment (world) steps, one line per run."""
+    fig = new_figure(7.0, 7.5)
+    axes = fig.subplots(3, 1, sharex=True)
+    for label, rows in runs.items():
+        done = _with_episodes(rows)
+        steps = column(done, "world_steps")
+        axes[0].plot(steps, smooth(column(done, "episode_return"), window), label=label)
+        axes[1].plot(steps, smooth(column(done, "success_rate"), window), label=label)
+        axes[2].step(column(rows, "world_steps"), column(rows, "level"), where="post", label=label)
+    axes[0].set_ylabel("mean total reward")
+    axes[1].set_ylabel(success_label)
+    axes[1].set_ylim(-0.02, 1.02)
+    axes[2].set_ylabel("curriculum level")
+    axes[2].set_xlabel("environment steps (steps x worlds)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    return fig
+
+
+def success_levels_figure(
+    runs: dict[str, Rows], success_label: str = "landing rate", window: int = 10
+) -> Figure:
+    """Figure 7: success rate per run, smoothed (solid) over the raw values (faint), with
+    dashed vertical lines at each run's level advances."""
+    fig = new_figure(7.0, 3.8)
+    ax = fig.subplots()
+    for i, (label, rows) in enumerate(runs.items()):
+        color = f"C{i}"
+        done = _with_episodes(rows)
+        steps, rate = column(done, "world_steps"), column(done, "success_rate")
+        ax.plot(steps, rate, color=color, alpha=0.25, lw=0.8)
+        ax.plot(steps, smooth(rate, window), color=color, lw=1.8, label=label)
+        for x in level_advances(rows):
+            ax.axvline(x, color=color, ls="--", lw=0.9, alpha=0.7)
+    ax.set_xlabel("environment steps (steps x worlds)")
+    ax.set_ylabel(success_label)
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

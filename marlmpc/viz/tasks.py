@@ -1,0 +1,231 @@
+"""What the evaluation and figure subcommands of ``marlmpc`` do, one function each.
+
+Outputs go to ``RUN/eval/`` unless an output path is given. Every function returns the
+paths it wrote, so the report (and the tests) can use them.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def eval_dir(run_dir: Path) -> Path:
+    """Default output folder of a run's evaluation: ``RUN/eval``."""
+    return Path(run_dir) / "eval"
+
+
+def success_label(env_name: str) -> str:
+    return "evader win rate" if env_name == "pursuit_evasion" else "landing rate"
+
+
+def run_eval(
+    run_dir: Path,
+    episodes: int,
+    level: int | None,
+    seed: int,
+    randomize: bool,
+    out: Path | None = None,
+    rows: int = 5,
+) -> tuple[dict, Path, str]:
+    """Evaluate; write the JSON; return (report, path, Markdown table)."""
+    from marlmpc.eval.evaluate import evaluate_run
+    from marlmpc.eval.outcomes import format_landing_table, format_pursuit_table
+
+    report, _ = evaluate_run(Path(run_dir), episodes, level, seed, randomize)
+    title = f"{Path(run_dir).name}, level {report['level']}, seed {seed}"
+    if report["env"] == "pursuit_evasion":
+        text = format_pursuit_table(title, report["table"])
+    else:
+        text = format_landing_table(title, report["table"], max_rows=rows)
+    path = Path(out) if out else eval_dir(run_dir) / f"eval_level{report['level']}_seed{seed}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=2))
+    return report, path, text
+
+
+def run_sweep(
+    run_dir: Path, episodes: int, seed: int, out_dir: Path | None = None, progress: Any = None
+) -> tuple[dict, list[Path]]:
+    """The mass sweep of one run: JSON, CSV and heatmap PNG."""
+    from marlmpc.eval.sweep import mass_sweep, write_sweep
+    from marlmpc.viz.figures import save
+    from marlmpc.viz.sweep_plot import sweep_figure
+
+    out_dir = Path(out_dir) if out_dir else eval_dir(run_dir)
+    result = mass_sweep(Path(run_dir), episodes=episodes, seed=seed, progress=progress)
+    paths = list(write_sweep(result, out_dir))
+    fig = sweep_figure(result, f"{Path(run_dir).name}: evader win rate")
+    paths.append(save(fig, out_dir / "mass_sweep.png"))
+    return result, paths
+
+
+def sweep_compare(a: Path, b: Path, out: Path | None, episodes: int, seed: int) -> Path:
+    """Figure 4 from two runs' sweeps (computed first where ``RUN/eval`` has none)."""
+    from marlmpc.eval.sweep import read_sweep
+    from marlmpc.viz.figures import save
+    from marlmpc.viz.sweep_plot import compare_figure
+
+    results = []
+    for run in (a, b):
+        path = eval_dir(run) / "mass_sweep.json"
+        results.append(read_sweep(path) if path.exists() else run_sweep(run, episodes, seed)[0])
+    fig = compare_figure(results[0], results[1], Path(a).name, Path(b).name)
+    return save(fig, Path(out) if out else eval_dir(a) / "mass_sweep_compare.png")
+
+
+def run_plots(run_dirs: list[Path], out_dir: Path | None = None) -> list[Path]:
+    """Figure 3 (training_curves.png) and Figure 7 (success_rate.png) of the runs."""
+    from marlmpc.mappo.run import load_run_config, read_metrics
+    from marlmpc.viz.curves import success_levels_figure, training_curves_figure
+    from marlmpc.viz.figures import save
+
+    if not run_dirs:
+        raise ValueError("plot needs at least one run directory")
+    runs, envs = {}, set()
+    for run in run_dirs:
+        metrics = Path(run) / "metrics.csv"
+        if not metrics.exists():
+            raise FileNotFoundError(f"{run} has no metrics.csv: nothing to plot")
+        runs[Path(run).name] = read_metrics(run)
+        envs.add(load_run_config(run).env)
+    label = success_label(envs.pop()) if len(envs) == 1 else "success rate"
+    out_dir = Path(out_dir) if out_dir else eval_dir(run_dirs[0])
+    return [
+        save(training_curves_figure(runs, label), out_dir / "training_curves.png"),
+        save(success_levels_figure(runs, label), out_dir / "success_rate.png"),
+    ]
+
+
+def run_trajectories(
+    run_dir: Path, trials: int, level: int | None, seed: int, out: Path | None = None
+) -> Path:
+    """Figure 5 (pursuit-evasion, first trial) or Figure 9 (landing, ``trials`` trials)."""
+    from marlmpc.eval.evaluate import evaluate_run
+    from marlmpc.viz.figures import save
+    from marlmpc.viz.trajectories import landing_figure, pursuit_figure
+
+    report, res = evaluate_run(Path(run_dir), trials, level, seed, trace=True)
+    if report["env"] == "pursuit_evasion":
+        fig = pursuit_figure(res.trace, res.in_episode, 0)
+        name = "trajectories_pursuit.png"
+    else:
+        fig = landing_figure(
+            res.trace,
+            res.in_episode,
+            res.finals["landed"],
+            trials,
+            f"{Path(run_dir).name}, level {report['level']}",
+        )
+        name = "trajectories_landing.png"
+    return save(fig, Path(out) if out else eval_dir(run_dir) / name)
+
+
+def run_bench_inference(
+    run_dirs: list[Path], repeats: int, out: Path | None = None
+) -> tuple[list[dict], str, Path]:
+    """Table 4 rows for the runs; writes JSON; returns (rows, Markdown, path)."""
+    from marlmpc.eval.bench import format_inference_table, inference_table
+
+    rows = [r for run in run_dirs for r in inference_table(Path(run), repeats)]
+    path = Path(out) if out else eval_dir(run_dirs[0]) / "inference.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(rows, indent=2))
+    return rows, format_inference_table(rows), path
+
+
+def run_render(
+    run_dir: Path,
+    out: Path,
+    level: int | None,
+    seed: int,
+    every: int,
+    width: int,
+    height: int,
+    max_seconds: float | None,
+) -> tuple[Path, Path, int]:
+    """Render the first evaluation episode (world 0) to ``out`` (.mp4) and a .png still."""
+    from marlmpc.eval.episodes import episode_runner, learned_controller
+    from marlmpc.eval.evaluate import episode_steps
+    from marlmpc.eval.outcomes import summary_for
+    from marlmpc.eval.runs import eval_env, load_run
+    from marlmpc.viz.render import ensure_gl, poses_trace, render_episode
+
+    ensure_gl()
+    import jax
+
+    run = load_run(Path(run_dir))
+    env = eval_env(run.config, 1, run.level if level is None else level)
+    runner = episode_runner(
+        env,
+        learned_controller(env, run.learners),
+        summary_for(run.config.env),
+        episode_steps(env),
+        trace=poses_trace(run.config.env),
+    )
+    res = jax.device_get(runner(run.params, jax.random.key(seed), None))
+    poses = np.asarray(res.trace)[np.asarray(res.in_episode)[:, 0], 0]
+    if max_seconds is not None:
+        poses = poses[: max(1, int(max_seconds * env.cfg.control_freq))]
+    landing = run.config.env == "rover_landing"
+    frames = render_episode(
+        poses,
+        1 if landing else 4,
+        out,
+        rover=landing,
+        every=every,
+        control_freq=env.cfg.control_freq,
+        width=width,
+        height=height,
+    )
+    return Path(out), Path(out).with_suffix(".png"), frames
+
+
+def run_report(
+    run_dirs: list[Path], out_dir: Path, episodes: int, seed: int, repeats: int = 100
+) -> tuple[Path, Path]:
+    """One report of the runs: training curves, evaluation tables, trajectories, mass
+    sweeps found in ``RUN/eval`` (and their comparison for two pursuit runs), Table 4."""
+    from marlmpc.mappo.run import load_run_config
+    from marlmpc.viz.report import Block, write_report
+
+    out_dir = Path(out_dir)
+    names = ", ".join(Path(r).name for r in run_dirs)
+    blocks = [Block("h1", f"marlmpc report: {names}")]
+    blocks.append(
+        Block(
+            "p",
+            f"Deterministic (Gaussian-mean) actions, seed {seed}, {episodes}"
+            " evaluation episodes per run, randomization off.",
+        )
+    )
+    blocks.append(Block("h2", "Training curves"))
+    for path in run_plots(run_dirs, out_dir):
+        blocks.append(Block("img", str(path), path.stem.replace("_", " ")))
+    sweeps = []
+    for run in run_dirs:
+        name = Path(run).name
+        blocks.append(Block("h2", f"Run {name}"))
+        _, _, table = run_eval(run, episodes, None, seed, False, out_dir / f"{name}_eval.json")
+        blocks.append(Block("md", table))
+        traj = run_trajectories(run, 5, None, seed, out_dir / f"{name}_trajectories.png")
+        blocks.append(Block("img", str(traj), f"{name}: trajectories"))
+        sweep = eval_dir(run) / "mass_sweep.png"
+        if sweep.exists():
+            copy = out_dir / f"{name}_mass_sweep.png"  # the report folder stays self-contained
+            shutil.copyfile(sweep, copy)
+            blocks.append(Block("img", str(copy), f"{name}: mass sweep (evader win rate)"))
+            sweeps.append(run)
+    pursuit = [r for r in sweeps if load_run_config(r).env == "pursuit_evasion"]
+    if len(pursuit) >= 2:
+        path = sweep_compare(pursuit[0], pursuit[1], out_dir / "mass_sweep_compare.png", 0, seed)
+        blocks.append(Block("h2", "Mass sweep comparison"))
+        blocks.append(Block("img", str(path), "A, B and A − B (red: A wins more)"))
+    blocks.append(Block("h2", "Network sizes, training and inference time (Table 4)"))
+    _, table, _ = run_bench_inference(run_dirs, repeats, out_dir / "inference.json")
+    blocks.append(Block("md", table))
+    return write_report(blocks, out_dir, f"marlmpc report: {names}")

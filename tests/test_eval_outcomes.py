@@ -1,0 +1,100 @@
+"""Evaluation episodes with scripted controllers of known outcome, and the result tables."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from marlmpc.envs import make
+from marlmpc.envs.landing_scripted import scripted_actions
+from marlmpc.eval.episodes import Controller, constant_controller, episode_runner
+from marlmpc.eval.evaluate import outcome_table, run_episodes
+from marlmpc.eval.outcomes import (
+    format_landing_table,
+    format_pursuit_table,
+    landing_table,
+    pursuit_summary,
+)
+
+
+def test_hovering_evaders_are_all_captured():
+    env = make("pursuit_evasion", n_worlds=4, level=1, randomize=False)
+    hover = constant_controller({a: (0.0, 0.0, 0.0, env.hover_action) for a in env.agents})
+    res = run_episodes(env, "pursuit_evasion", hover, seed=0, trace=True)
+    table = outcome_table("pursuit_evasion", res)
+    assert table["episodes"] == 4
+    assert table["pursuer_win_rate"] == 1.0 and table["evader_win"] == 0
+    assert table["timeout"] == 0
+    assert table["captures"] == 8  # both evaders of every world
+    assert table["pursuer_collisions"] == 0 and table["boundary"] == 0
+    # Hovering evaders stay where they spawned (within 5 cm) until they are caught.
+    path = res.trace[res.in_episode[:, 0], 0]
+    assert np.abs(path[:, :2] - path[0, :2]).max() < 0.05
+    assert 0 < table["mean_length"] < env.cfg.episode_steps
+    assert "Evader win | 0/4 (0.0%)" in format_pursuit_table("hover", table)
+    # Without a trace the runner stops once every first episode ended: same results.
+    fast = run_episodes(env, "pursuit_evasion", hover, seed=0, trace=False)
+    assert outcome_table("pursuit_evasion", fast) == table
+
+
+def test_scripted_landing_controller_lands_every_trial():
+    env = make("rover_landing", n_worlds=4, level=1, randomize=False)
+    ctrl = Controller(lambda p, obs, state, m: (scripted_actions(env, state), m), lambda n: ())
+    res = run_episodes(env, "rover_landing", ctrl, seed=3)
+    table = outcome_table("rover_landing", res)
+    assert table["landing_rate"] == 1.0 and table["crashed"] == 0 and table["timeout"] == 0
+    d = np.hypot([t["dx"] for t in table["trials"]], [t["dy"] for t in table["trials"]])
+    np.testing.assert_allclose(d, [t["d"] for t in table["trials"]], atol=1e-5)
+    assert max(d) <= env.cfg.landing_zone_radius
+    assert "(Success Rate: 4/4, 100%" in format_landing_table("scripted", table)
+
+
+def test_pursuit_counts_are_recovered_exactly_from_the_reward_terms():
+    env = make("pursuit_evasion", n_worlds=3)
+    cfg = env.cfg
+    per = lambda coef, counts: jnp.asarray(counts, jnp.float32) * coef / cfg.n_pairs  # noqa: E731
+    infos = {
+        "reward_terms": {
+            "capture": per(cfg.capture_reward, [2, 0, 1]),
+            "evader_collision": per(cfg.evader_collision_reward, [0, 2, 0]),
+            "pursuer_collision": per(cfg.pursuer_collision_reward, [0, 0, 2]),
+            "boundary": per(cfg.boundary_reward, [0, 0, 1]),
+        },
+        "evader_win": jnp.array([False, False, True]),
+        "pursuer_win": jnp.array([True, True, False]),
+        "truncated": jnp.zeros(3, bool),
+        "episode_length": jnp.array([5, 6, 7]),
+        "episode_return": {"evader_0": jnp.zeros(3)},
+    }
+    sums, finals = pursuit_summary(env, infos)
+    assert sums["captures"].tolist() == [2, 0, 1]
+    assert sums["evader_collisions"].tolist() == [0, 2, 0]
+    assert sums["pursuer_collisions"].tolist() == [0, 0, 2]
+    assert sums["boundary"].tolist() == [0, 0, 1]
+    assert finals["evader_win"].tolist() == [False, False, True]
+
+
+def test_landing_table_counts_results_and_mean_error():
+    finals = {
+        "landed": np.array([True, False, True, False]),
+        "crashed": np.array([False, True, False, False]),
+        "out_of_bounds": np.array([False, False, False, False]),
+        "timeout": np.array([False, False, False, True]),
+        "dx": np.array([0.03, 0.3, 0.0, 1.0]),
+        "dy": np.array([0.04, -0.4, 0.01, 0.0]),
+        "d": np.array([0.05, 0.5, 0.01, 1.0]),
+    }
+    table = landing_table(finals)
+    assert table["landed"] == 2 and table["landing_rate"] == 0.5
+    assert [t["result"] for t in table["trials"]] == ["Success", "Crash", "Success", "Timeout"]
+    assert table["mean_error"] == pytest.approx(0.39)
+    assert table["mean_error_landed"] == pytest.approx(0.03)
+    text = format_landing_table("MLP", table, max_rows=2)
+    assert "**MLP** (Success Rate: 2/4, 50%, Mean Error: 0.390 m)" in text
+    assert "| T2 | Crash | 0.300 | -0.400 | 0.500 |" in text
+    assert "2 more trials" in text
+
+
+def test_runner_rejects_a_non_positive_step_count():
+    env = make("pursuit_evasion", n_worlds=1)
+    with pytest.raises(ValueError, match="steps must be positive"):
+        episode_runner(env, constant_controller({}), pursuit_summary, 0)

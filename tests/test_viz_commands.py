@@ -1,0 +1,211 @@
+"""The evaluation and figure commands on a small run directory (an untrained checkpoint
+written by MAPPO's own checkpoint code), and the figures' panels."""
+
+import csv
+import json
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from marlmpc import cli
+from marlmpc.eval.runs import load_run
+from marlmpc.mappo import checkpoint, run
+from marlmpc.mappo.config import TrainConfig, override
+from marlmpc.mappo.trainer import MAPPO
+from marlmpc.viz.curves import level_advances, success_levels_figure, training_curves_figure
+from marlmpc.viz.sweep_plot import compare_figure, sweep_figure
+from marlmpc.viz.trajectories import landing_figure, pursuit_figure
+
+
+def _config(name, env="rover_landing"):
+    return override(
+        TrainConfig(),
+        {
+            "name": name,
+            "env": env,
+            "total_world_steps": 64,
+            "env_kwargs": {"episode_seconds": 1.0},  # 50-step episodes keep the test short
+            "ppo": {"n_worlds": 4, "rollout_length": 8, "minibatches": 2},
+            "actor": {"hidden": [16]},
+            "critic": {"hidden": [16]},
+        },
+    )
+
+
+def _metrics_rows(n=12):
+    levels = [1] * 4 + [2] * 4 + [3] * 4
+    return [
+        {
+            "iteration": i + 1,
+            "world_steps": 32 * (i + 1),
+            "iteration_s": 0.5,
+            "episodes": 0 if i == 0 else 3,
+            "success_rate": min(1.0, 0.1 * i),
+            "episode_return": float(i),
+            "level": levels[i],
+        }
+        for i in range(n)
+    ]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    config = _config("tiny")
+    directory = run.prepare_run_dir(config, tmp_path_factory.mktemp("runs"))
+    state = MAPPO(run.make_env(config), config).init()
+    checkpoint.save(directory, state, {"iteration": 2, "world_steps": 64, "level": 1})
+    rows = _metrics_rows()
+    with (directory / "metrics.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return directory
+
+
+def test_a_run_directory_without_checkpoint_gives_a_clear_error(tmp_path):
+    directory = run.prepare_run_dir(_config("fresh"), tmp_path)
+    with pytest.raises(FileNotFoundError, match="has no checkpoint .*checkpoint.npz"):
+        load_run(directory)
+    with pytest.raises(SystemExit, match=f"{directory}.*no checkpoint"):
+        cli.main(["eval", str(directory)])
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_run(tmp_path / "missing")
+
+
+def test_eval_command_writes_the_table_json(run_dir, capsys):
+    out = run_dir / "eval" / "e.json"
+    cli.main(["eval", str(run_dir), "--episodes", "4", "--out", str(out)])
+    report = json.loads(out.read_text())
+    assert report["episodes"] == 4 and report["level"] == 1 and report["env"] == "rover_landing"
+    table = report["table"]
+    assert len(table["trials"]) == 4
+    assert table["landed"] + table["crashed"] + table["out_of_bounds"] + table["timeout"] == 4
+    assert "Success Rate:" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_trajectories_and_bench_commands_write_their_files(run_dir, capsys):
+    png = run_dir / "eval" / "traj.png"
+    cli.main(["trajectories", str(run_dir), "--trials", "5", "--out", str(png)])
+    assert png.stat().st_size > 10_000
+    bench = run_dir / "eval" / "bench.json"
+    cli.main(["bench", "inference", str(run_dir), "--repeats", "5", "--out", str(bench)])
+    rows = json.loads(bench.read_text())
+    assert [r["group"] for r in rows] == ["drone", "rover"]
+    assert rows[0]["actor"] == "16x1" and rows[0]["inference_ms_mean"] > 0
+    assert rows[0]["train_h"] == pytest.approx(12 * 0.5 / 3600)
+    assert "[16x1 / 16x1]" in capsys.readouterr().out
+
+
+def test_plot_command_draws_figure_3_and_7(run_dir):
+    cli.main(["plot", str(run_dir), "--out", str(run_dir / "plots")])
+    for name in ("training_curves.png", "success_rate.png"):
+        assert (run_dir / "plots" / name).stat().st_size > 10_000
+    rows = run.read_metrics(run_dir)
+    fig3 = training_curves_figure({"a": rows, "b": rows})
+    assert len(fig3.axes) == 3
+    assert [len(ax.get_lines()) for ax in fig3.axes] == [2, 2, 2]
+    np.testing.assert_array_equal(level_advances(rows), [160, 288])
+    fig7 = success_levels_figure({"a": rows})
+    # raw + smoothed line and one dashed line per level advance
+    assert len(fig7.axes) == 1 and len(fig7.axes[0].get_lines()) == 2 + 2
+
+
+def test_sweep_figures_have_the_paper_panels():
+    masses = [30.6, 32.6, 34.6]
+    a = {"masses_g": masses, "win_rate": np.full((3, 3), 0.8).tolist()}
+    b = {"masses_g": masses, "win_rate": np.eye(3).tolist()}
+    assert len(sweep_figure(a).axes) == 2  # heatmap + colorbar
+    fig = compare_figure(a, b, "MPC", "MLP")
+    titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    assert titles == ["MPC", "MLP", "MPC − MLP"]
+    diff = fig.axes[2].collections[0].get_array().reshape(3, 3)
+    np.testing.assert_allclose(diff, 0.8 - np.eye(3))
+    with pytest.raises(ValueError, match="different mass grids"):
+        compare_figure(a, {"masses_g": [1.0], "win_rate": [[0.0]]}, "A", "B")
+
+
+def test_sweep_compare_command_uses_the_runs_saved_sweeps(tmp_path, capsys):
+    from marlmpc.eval.sweep import write_sweep
+
+    masses = [30.6, 32.6]
+    for name, rate in (("a", 0.9), ("b", 0.4)):
+        sweep = {"masses_g": masses, "episodes": 5, "win_rate": np.full((2, 2), rate).tolist()}
+        sweep |= {"pursuer_win_rate": np.zeros((2, 2)).tolist(), "timeout_rate": sweep["win_rate"]}
+        write_sweep(sweep, tmp_path / name / "eval")
+    out = tmp_path / "cmp.png"
+    cli.main(
+        ["sweep-mass", "--compare", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out)]
+    )
+    assert out.stat().st_size > 10_000 and str(out) in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="needs two run directories"):
+        cli.main(["sweep-mass", "--compare", str(tmp_path / "a")])
+
+
+def test_trajectory_figures_have_the_paper_panels():
+    t, w = 30, 2
+    trace = np.cumsum(np.ones((t, w, 4, 3)) * 0.01, axis=0)
+    inside = np.ones((t, w), bool)
+    inside[20:, 1] = False
+    assert len(pursuit_figure(trace, inside).axes) == 4  # x, y, z curves + 3D
+    fig = landing_figure(trace[:, :, :2], inside, np.array([True, False]), trials=2)
+    assert len(fig.axes) == 1
+    lines = fig.axes[0].get_lines()
+    assert [ln.get_linestyle() for ln in lines] == ["-", "--", "-", "--"]
+    assert len(lines[2].get_data_3d()[0]) == 20  # only the first episode of world 1
+
+
+def _needs_gl():
+    from marlmpc.viz.render import gl_available
+
+    if not gl_available():
+        pytest.skip("MuJoCo offscreen GL unavailable (install libegl-mesa0, or set MUJOCO_GL)")
+
+
+def test_render_writes_the_video_frames_and_a_still(tmp_path):
+    _needs_gl()
+    from marlmpc.viz.render import render_episode
+
+    poses = np.zeros((5, 2, 7))
+    poses[..., 6] = 1.0
+    poses[:, 0, :3] = [[0.0, 0.0, 1.0 - 0.1 * i] for i in range(5)]
+    out = tmp_path / "ep.mp4"
+    frames = render_episode(poses, 1, out, rover=True, every=2, width=160, height=96)
+    assert frames == 3  # steps 0, 2, 4
+    video = iio.imread(out)
+    assert video.shape == (3, 96, 160, 3)
+    still = iio.imread(out.with_suffix(".png"))
+    assert still.shape == (96, 160, 3) and still.std() > 1.0
+    with pytest.raises(ValueError, match="poses must be"):
+        render_episode(np.zeros((0, 1, 7)), 1, out)
+
+
+@pytest.mark.slow
+def test_render_command_renders_an_evaluation_episode(run_dir, capsys):
+    _needs_gl()
+    out = run_dir / "eval" / "ep.mp4"
+    argv = ["render", str(run_dir), "--out", str(out), "--max-seconds", "0.1"]
+    cli.main(argv + ["--every", "2", "--width", "128", "--height", "96"])
+    assert iio.imread(out).shape == (3, 96, 128, 3)  # steps 0, 2, 4 of the first 5
+    assert out.with_suffix(".png").stat().st_size > 1_000
+    assert "(3 frames)" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_report_gathers_tables_and_embedded_figures(run_dir):
+    from marlmpc.viz.figures import save
+    from marlmpc.viz.tasks import run_report
+
+    masses = [30.6, 32.6]
+    save(
+        sweep_figure({"masses_g": masses, "win_rate": [[0.1, 0.2], [0.3, 0.4]]}),
+        run_dir / "eval" / "mass_sweep.png",
+    )
+    md, page = run_report([run_dir], run_dir / "report", episodes=4, seed=0, repeats=3)
+    text = md.read_text()
+    assert "## Training curves" in text and "Success Rate:" in text and "Inference Time" in text
+    assert text.count("![") == 4  # two training-curve figures, trajectories, the sweep
+    assert "](tiny_mass_sweep.png)" in text  # copied: the report folder is self-contained
+    html = page.read_text()
+    assert html.count("data:image/png;base64,") == 4 and "<table>" in html

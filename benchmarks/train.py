@@ -26,7 +26,9 @@ def _timed(fn, *args, repeats: int = 1):
     return (time.perf_counter() - tic) / repeats
 
 
-def measure(env_name: str, kind: str, worlds: int, rollout_len: int, repeats: int) -> dict:
+def measure(
+    env_name: str, kind: str, worlds: int, rollout_len: int, repeats: int, mpc_iterations=None
+) -> dict:
     from marlmpc.envs import make
     from marlmpc.mappo.config import TrainConfig, override
     from marlmpc.mappo.rollout import rollout
@@ -35,7 +37,7 @@ def measure(env_name: str, kind: str, worlds: int, rollout_len: int, repeats: in
     cfg = override(
         TrainConfig(),
         {"env": env_name, "ppo": {"n_worlds": worlds, "rollout_length": rollout_len},
-         "actor": {"kind": kind}},
+         "actor": {"kind": kind, "mpc_iterations": mpc_iterations}},
     )  # fmt: skip
     env = make(env_name, n_worlds=worlds)
     algo = MAPPO(env, cfg)
@@ -94,22 +96,37 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--envs", nargs="+", default=["rover_landing", "pursuit_evasion"])
     parser.add_argument("--json", default=None, help="also write the results here")
+    parser.add_argument(
+        "--mpc-iterations",
+        type=int,
+        nargs="+",
+        default=[None],
+        help="MPC solver iteration bounds to measure (default: the solver's)",
+    )
     args = parser.parse_args()
     results = []
     for env_name in args.envs:
-        for kind in ("mlp", "mpc"):
-            r = measure(env_name, kind, args.worlds, args.rollout, args.repeats)
+        runs = [("mlp", None)] + [("mpc", it) for it in args.mpc_iterations]
+        for kind, its in runs:
+            r = measure(env_name, kind, args.worlds, args.rollout, args.repeats, its)
+            r["mpc_iterations"] = its
             results.append(r)
+            label = kind if kind == "mlp" else f"mpc (iterations {its or 'default'})"
             print(
-                f"{env_name:16s} {kind}: {r['world_steps_per_s']:8.0f} world-steps/s"
+                f"{env_name:16s} {label}: {r['world_steps_per_s']:8.0f} world-steps/s"
                 f"  iteration {r['iteration_s']:6.2f} s = rollout {r['rollout_s']:6.2f}"
                 f" + update {r['update_s']:6.2f}  (MPC solves: rollout {r['mpc_in_rollout_s']:.2f},"
                 f" update {r['mpc_in_update_s']:.2f})  compile {r['compile_s']:.0f} s",
                 flush=True,
             )
-        mlp, mpc = results[-2], results[-1]
-        ratio = mpc["iteration_s"] / mlp["iteration_s"]
-        print(f"{env_name:16s} MPC / MLP cost per world-step: {ratio:.1f}x (target <= 3x)")
+        mlp = results[-len(runs)]
+        for mpc in results[-len(runs) + 1 :]:
+            ratio = mpc["iteration_s"] / mlp["iteration_s"]
+            its = mpc["mpc_iterations"] or "default"
+            print(
+                f"{env_name:16s} MPC (iterations {its}) / MLP cost per world-step: {ratio:.1f}x"
+                " (target <= 3x)"
+            )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)

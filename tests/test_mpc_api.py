@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from marlmpc.dynamics.mecanum import X3, wheel_matrix
-from marlmpc.mpc import OCP, LSCost, Solution, quadrotor_ocp, rover_ocp, solve
+from marlmpc.mpc import OCP, LSCost, Solution, SolverSettings, quadrotor_ocp, rover_ocp, solve
 
 
 def _cost(batch=(), stagewise=False, N=2, nx=6, nu=3):
@@ -57,6 +57,31 @@ def test_warm_start_and_pytree():
     np.testing.assert_allclose(warm.u, cold.u, atol=1e-4)
     np.testing.assert_allclose(warm_u.u, cold.u, atol=1e-4)
     assert int(jnp.max(warm.iterations)) <= int(jnp.max(cold.iterations))
+
+
+def test_chunked_solve_equals_one_batch():
+    """Chunks (the last one padded) give the same solutions and gradients as one batch."""
+    ocp = rover_ocp()
+    rng = np.random.default_rng(0)
+    x0 = jnp.asarray(rng.uniform(-0.5, 0.5, (70, 6)), jnp.float32)
+    cost = LSCost(
+        yref=jnp.asarray(rng.uniform(-1, 1, (70, 2, 9)), jnp.float32),
+        W=jnp.asarray(10.0 ** rng.uniform(-2, 2, (70, 2, 9)), jnp.float32),
+        yref_N=jnp.zeros(6),
+        W_N=jnp.ones(6),
+    )
+
+    def run(chunk):
+        st = SolverSettings(chunk=chunk)
+        loss = lambda c, x: jnp.sum(solve(ocp, x, c, settings=st).u[:, 0] ** 2)  # noqa: E731
+        sol = jax.jit(lambda x, c: solve(ocp, x, c, settings=st))(x0, cost)
+        return sol, jax.jit(jax.grad(loss, argnums=(0, 1)))(cost, x0)
+
+    (one, g_one), (parts, g_parts) = run(None), run(32)
+    np.testing.assert_array_equal(parts.iterations, one.iterations)
+    np.testing.assert_allclose(parts.u, one.u, atol=1e-4)  # float32 rounding differs
+    for a, b in zip(jax.tree.leaves(g_parts), jax.tree.leaves(g_one), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
 
 
 def test_gradient_flows_to_all_fields():

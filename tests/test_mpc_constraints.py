@@ -30,34 +30,36 @@ def _ocp():
     return OCP(rover_dynamics(X3), NX, NU, 0.1, 5, low, high, zeros, d, -lim, lim, h=_disk)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="not met yet: without constraint curvature or a globalization the Gauss-Newton "
-    "interior point oscillates on this nonconvex N=5, dt=0.1 problem: 4 of 40 converge in 30 "
-    "iterations, u0 error up to ~1 (the disk is never entered, actions stay in bounds)",
-)
-def test_disk_avoidance_matches_ipopt():
-    ocp = _ocp()
-    oracle = Oracle(ocp, rover_f, h_cs=_disk_cs)
-    rng = np.random.default_rng(3)
-    count = 40
-    # Start left of the disk and drive to a goal behind it, fast: the disk binds.
+def _problems(count: int, seed: int):
+    """Start left of the disk, 0.05-0.15 m off its centre line, and drive fast to a goal
+    behind it on the same side: the disk binds, and passing it on that side is the only
+    local minimum (on the centre line, left and right would be two)."""
+    rng = np.random.default_rng(seed)
     x0 = np.zeros((count, NX))
     x0[:, 0] = rng.uniform(-0.25, -0.1, count)
-    x0[:, 1] = rng.uniform(-0.08, 0.08, count)
+    x0[:, 1] = rng.uniform(0.05, 0.15, count) * rng.choice([-1.0, 1.0], count)
     x0[:, 3] = rng.uniform(0.3, 0.9, count)
     ny = NX + NU
     yref = np.zeros((count, 5, ny))
     yref[:, :, 0] = 0.8
+    yref[:, :, 1] = x0[:, None, 1]
     W = np.full((count, 5, ny), 1e-2)
     W[:, :, :2] = 10.0 ** rng.uniform(0, 2, (count, 5, 2))
     yref_N = np.zeros((count, NX))
     yref_N[:, 0] = 0.8
+    yref_N[:, 1] = x0[:, 1]
     W_N = np.full((count, NX), 1.0)
-    problems = (x0, yref, W, yref_N, W_N)
+    return x0, yref, W, yref_N, W_N
+
+
+def test_disk_avoidance_matches_ipopt():
+    ocp = _ocp()
+    oracle = Oracle(ocp, rover_f, h_cs=_disk_cs)
+    count = 40
+    problems = _problems(count, seed=3)
     with jax.enable_x64(True):
         sol = jax.jit(lambda x, c: solve(ocp, x, c))(
-            jnp.asarray(x0), LSCost(*[jnp.asarray(a) for a in problems[1:]])
+            jnp.asarray(problems[0]), LSCost(*[jnp.asarray(a) for a in problems[1:]])
         )
         u, x = np.asarray(sol.u), np.asarray(sol.x)
     binding = 0
@@ -74,3 +76,43 @@ def test_disk_avoidance_matches_ipopt():
     assert binding >= count // 3, f"disk binding in only {binding} of {count} problems"
     assert worst <= 1e-5, f"u0 error {worst:.3g}"
     assert np.asarray(sol.converged).mean() >= 0.9
+
+
+@pytest.mark.slow
+def test_disk_avoidance_gradients_match_ipopt_finite_differences():
+    ocp = _ocp()
+    oracle = Oracle(ocp, rover_f, h_cs=_disk_cs)
+    count = 8
+    problems = _problems(count, seed=5)
+
+    def u0(*a):
+        return solve(ocp, a[0], LSCost(*a[1:])).u[..., 0, :]
+
+    with jax.enable_x64(True):
+        args = [jnp.asarray(a) for a in problems]
+        jac = jax.jit(jax.vmap(jax.jacrev(u0, argnums=(0, 1, 2, 3, 4))))(*args)
+        # Same order as Oracle.pack: x0, yref, W, yref_N, W_N.
+        J = np.concatenate([np.asarray(j).reshape(count, NU, -1) for j in jac], axis=2)
+    assert np.all(np.isfinite(J))
+    worst, compared, skipped = 0.0, 0, 0
+    for i in range(count):
+        p = Oracle.pack(*[a[i] for a in problems])
+        u_base, _, g, act = oracle.solve(p)
+        assert np.any(np.abs(g[4::5]) < 1e-6), "the disk should bind"
+        for j in range(p.size):
+            h = 1e-5 * max(1.0, abs(p[j]))
+            pp, pm = p.copy(), p.copy()
+            pp[j] += h
+            pm[j] -= h
+            up, _, _, act_p = oracle.solve(pp, u_base)
+            um, _, _, act_m = oracle.solve(pm, u_base)
+            forward, backward = (up[0] - u_base[0]) / h, (u_base[0] - um[0]) / h
+            # A kink (active-set change inside the step) shows as one-sided slopes that differ.
+            changed = not (np.array_equal(act, act_p) and np.array_equal(act, act_m))
+            if changed or np.abs(forward - backward).max() > 1e-4:
+                skipped += 1
+                continue
+            compared += 1
+            worst = max(worst, np.abs(0.5 * (forward + backward) - J[i, :, j]).max())
+    assert skipped <= 0.1 * (compared + skipped)
+    assert worst <= 1e-4, f"max |du0/dp - FD| = {worst:.3g}"

@@ -9,12 +9,19 @@ an explicit batch axis B.
 
 Constraint layout (M = 2n + m rows, all ``g(v) + s = 0, s >= 0``): v - 1 (n), -1 - v (n),
 then the m general rows of ``condense.general_constraints``.
+
+With nonlinear constraints (``ocp.h``; decided at trace time, so problems without h compile
+to the plain Gauss-Newton method) three things change: the Hessian gets the positive part
+of the curvature Gauss-Newton drops, close to a solution the step uses the exact Lagrangian
+Hessian where that is positive definite, and the slacks of h rows are linearized and
+floored so that the linearization error of h cannot freeze the iterate.
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from marlmpc.mpc import condense, linalg
@@ -54,6 +61,11 @@ def _caps(dtype) -> tuple[float, float, float, float, float]:
     if jnp.dtype(dtype) == jnp.float64:
         return 1e10, 1e10, 1e-13, 1e-30, 1e-13
     return 1e7, 1e7, 1e-6, 1e-20, 2e-6
+
+
+# KKT residual below which a problem with h takes exact-Hessian Newton steps (where they are
+# positive definite): far from a solution they can wander off, near one they converge fast.
+_LOCAL_KKT = 1e-3
 
 
 class _Rows:
@@ -100,6 +112,29 @@ def model(ocp: OCP, v: jax.Array, params: condense.Params, scale: jax.Array):
     return scale[:, None] * q, scale[:, None, None] * H, g_all, _Rows(G, v.shape[1])
 
 
+def lagrangian_hessians(
+    ocp: OCP, v: jax.Array, params: condense.Params, scale: jax.Array, z_g: jax.Array, H: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """(H + [E - H]_+, E), each (B, n, n), with E the exact Hessian of the scaled Lagrangian
+    L = c J + z_g^T g: the Gauss-Newton Hessian H plus the positive part of the curvature
+    it drops (dynamics and constraints, weighted by the multipliers z_g), and E itself.
+
+    Gauss-Newton alone can underestimate the curvature of L severalfold on large-residual
+    problems (rover, N = 5, dt = 0.1: three times), and its full steps then diverge near the
+    solution; the convexified one is at least E (so the local iteration contracts) and at
+    least H (so it is positive semidefinite and no worse conditioned).
+    """
+
+    def lagrangian(vi, pi, ci, zi):
+        return ci * condense.objective(ocp, vi, pi) + jnp.dot(zi, condense.constraints(ocp, vi, pi))
+
+    # Forward over forward: for these small n it compiles ~8x faster than jax.hessian.
+    exact = jax.vmap(jax.jacfwd(jax.jacfwd(lagrangian)))(v, params, scale, z_g)
+    exact = 0.5 * (exact + jnp.swapaxes(exact, 1, 2))
+    lam, vec = jnp.linalg.eigh(exact - H)
+    return H + jnp.einsum("bij,bj,bkj->bik", vec, jnp.maximum(lam, 0.0), vec), exact
+
+
 def kkt_residual(q, rows: _Rows, g, s, z) -> jax.Array:
     """max(stationarity, primal residual, complementarity) of the scaled problem, (B,).
 
@@ -121,23 +156,50 @@ def _max_step(x: jax.Array, dx: jax.Array) -> jax.Array:
     return jnp.minimum(1.0, jnp.min(ratio, axis=1))
 
 
-def newton_step(q, H, g, rows: _Rows, s, z, dtype):
-    """One Mehrotra predictor-corrector step (dv, ds, dz, step length) of the QP model."""
+def nonlinear_rows(ocp: OCP) -> np.ndarray | None:
+    """(M,) bool mask of the rows of h in the constraint layout, or None without h."""
+    if ocp.h is None:
+        return None
+    nh = jax.eval_shape(ocp.h, jnp.zeros(ocp.nx), jnp.zeros(ocp.nu)).shape[0]
+    per_stage = condense.n_general(ocp) // ocp.horizon
+    stage = np.arange(per_stage) >= per_stage - nh
+    return np.concatenate([np.zeros(2 * ocp.n_controls, bool), np.tile(stage, ocp.horizon)])
+
+
+def newton_step(q, H, g, rows: _Rows, s, z, dtype, nonlinear: np.ndarray | None = None, exact=None):
+    """One Mehrotra predictor-corrector step (dv, ds, dz, step length) of the QP model.
+
+    ``exact`` (B, n, n), if given, replaces H in every problem where it keeps the reduced
+    system positive definite. ``nonlinear`` marks the rows of h: there the linearization
+    leaves a primal residual g + s of the order of the squared step, which can exceed an
+    active slack by far. Their complementarity is linearized with the effective slack
+    z / sigma (sigma capped), so the step stays the exact Newton step of the capped system
+    instead of overshooting by the uncapped z / s.
+    """
     cap_box, cap_gen, pivot_floor, _, mu_min = _caps(dtype)  # mu_min: kappa
     n2 = 2 * q.shape[1]
     sigma_cap = jnp.where(jnp.arange(s.shape[1]) < n2, cap_box, cap_gen)
     r_d = q + rows.tmul(z)
     r_p = g + s
     sigma = jnp.clip(z / s, 0.0, sigma_cap)
-    factor = linalg.cholesky(H + rows.gram(sigma), pivot_floor)
+    K = H + rows.gram(sigma)
+    if exact is not None:
+        K_exact = exact + rows.gram(sigma)
+        pd = jnp.all(jnp.isfinite(jnp.linalg.cholesky(K_exact)), axis=(1, 2))
+        K = jnp.where(pd[:, None, None], K_exact, K)
+    factor = linalg.cholesky(K, pivot_floor)
+    if nonlinear is None:
+        inv_s = 1.0 / s
+    else:
+        inv_s = jnp.where(nonlinear, jnp.minimum(1.0 / s, sigma_cap / z), 1.0 / s)
 
     def direction(r_c):
-        rhs = -r_d - rows.tmul((z * r_p - r_c) / s)
+        rhs = -r_d - rows.tmul((z * r_p - r_c) * inv_s)
         dv = linalg.cho_solve(factor, rhs)
         g_dv = rows.mul(dv)
         ds = -r_p - g_dv
         # The same (capped) sigma as in the factorization keeps dz consistent with dv.
-        dz = (z * r_p - r_c) / s + sigma * g_dv
+        dz = (z * r_p - r_c) * inv_s + sigma * g_dv
         return dv, ds, dz
 
     dv, ds, dz = direction(s * z)
@@ -185,19 +247,28 @@ def run(ocp: OCP, v0: jax.Array, params: condense.Params, settings: SolverSettin
     floor = _caps(dtype)[3]
     scale = objective_scale(ocp, v0, params)
     it0 = initial_iterate(ocp, v0, params, scale)
+    nonlinear = nonlinear_rows(ocp)
+    # The slack of an h row must not collapse below kappa: its linearization error can
+    # exceed it, and the fraction-to-boundary rule would then freeze the iterate.
+    s_floor = floor if nonlinear is None else jnp.where(nonlinear, _caps(dtype)[4], floor)
 
     def body(carry):
         it, k = carry
         q, H, g, rows = model(ocp, it.v, params, scale)
         kkt = kkt_residual(q, rows, g, it.s, it.z)
-        dv, ds, dz, alpha = newton_step(q, H, g, rows, it.s, it.z, dtype)
+        exact = None
+        if nonlinear is not None:
+            z_g = it.z[:, 2 * it.v.shape[1] :]
+            H, exact = lagrangian_hessians(ocp, it.v, params, scale, z_g, H)
+            exact = jnp.where((kkt <= _LOCAL_KKT)[:, None, None], exact, H)
+        dv, ds, dz, alpha = newton_step(q, H, g, rows, it.s, it.z, dtype, nonlinear, exact)
         # Small residuals alone are not enough: on flat, weakly active problems the
         # iterate can still be far off; the Newton step estimates that distance.
         done = it.done | ((kkt <= tol) & (jnp.max(jnp.abs(dv), axis=1) <= step_tol))
         a = jnp.where(done, 0.0, alpha)[:, None]
         new = Iterate(
             v=it.v + a * dv,
-            s=jnp.maximum(it.s + a * ds, floor),
+            s=jnp.maximum(it.s + a * ds, s_floor),
             z=jnp.maximum(it.z + a * dz, floor),
             done=done,
             iterations=it.iterations + (~done).astype(jnp.int32),

@@ -111,12 +111,16 @@ class SolverSettings:
         backward_reg: relative regularization of active constraints in the backward solve;
             None picks 1e-6 (float64) or 1e-3 (float32): a stiffer penalty loses the
             free directions to rounding in the factorization.
+        chunk: problems per chunk of the forward solve (None: the whole batch at once).
+            A batch runs until its slowest problem has converged; chunks run one after
+            another, each stopping at its own slowest problem (``marlmpc.mpc.chunking``).
     """
 
     iterations: int = 30
     tol: float | None = None
     step_tol: float | None = None
     backward_reg: float | None = None
+    chunk: int | None = 256
 
     def tolerance(self, dtype: jnp.dtype) -> float:
         if self.tol is not None:

@@ -8,7 +8,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from marlmpc.mpc import condense, interior_point, sensitivity
+from marlmpc.mpc import chunking, condense, interior_point, sensitivity
 from marlmpc.mpc.ocp import OCP, LSCost, Solution, SolverSettings
 
 
@@ -19,7 +19,12 @@ def _solve_flat(ocp: OCP, settings: SolverSettings, params: condense.Params, v0:
 
 
 def _solve_fwd(ocp, settings, params, v0):
-    it, scale = interior_point.run(ocp, v0, params, settings)
+    it, scale = chunking.map_chunks(
+        lambda v, p: interior_point.run(ocp, v, p, settings),
+        (v0, params),
+        v0.shape[0],
+        settings.chunk,
+    )
     v = jnp.clip(it.v, -1.0, 1.0)
     u = jax.vmap(lambda vi: condense.controls(ocp, vi))(v)
     out = (u, it.kkt, it.done, it.iterations)

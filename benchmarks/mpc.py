@@ -20,6 +20,8 @@ from marlmpc.dynamics import quadrotor
 from marlmpc.mpc import LSCost, quadrotor_ocp, rover_ocp, solve
 
 OBS_DIM = 64
+# "wall" (perf_counter) or "cpu" (process time, all threads: robust on a shared machine).
+CLOCK = "wall"
 
 
 def _problems(kind: str, batch: int, dtype):
@@ -68,15 +70,16 @@ def _mlp(batch: int, nu: int, dtype):
 
 
 def _time(fn, *args, repeats: int) -> tuple[float, float]:
-    """(compile + first call s, median call ms)."""
+    """(compile + first call s, median call ms) on the clock chosen by ``CLOCK``."""
     start = time.perf_counter()
     jax.block_until_ready(fn(*args))
     compile_s = time.perf_counter() - start
+    clock = time.process_time if CLOCK == "cpu" else time.perf_counter
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return compile_s, 1e3 * float(np.median(times))
 
 
@@ -110,8 +113,11 @@ def bench(kind: str, batch: int, dtype_name: str, repeats: int) -> dict:
     )
 
 
-def main(quick: bool = False, repeats: int = 20) -> list[dict]:
-    """Run the benchmark and print its table; returns the rows."""
+def main(quick: bool = False, repeats: int = 20, clock: str = "wall") -> list[dict]:
+    """Run the benchmark and print its table (times on ``clock``); returns the rows."""
+    global CLOCK
+    CLOCK = clock
+    print(f"times: median ms on the {clock} clock")
     batches = (1, 256) if quick else (1, 256, 4096)
     header = (
         f"{'model':<10}{'batch':>6} {'dtype':<8}{'fwd ms':>9}{'f+b ms':>9}{'MLP fwd':>9}"
@@ -139,5 +145,11 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="skip batch 4096")
     parser.add_argument("--repeats", type=int, default=20, help="timed calls per entry")
+    parser.add_argument(
+        "--clock",
+        choices=("wall", "cpu"),
+        default="wall",
+        help="wall time, or process CPU time (summed over threads; use on a shared machine)",
+    )
     args = parser.parse_args()
-    main(quick=args.quick, repeats=args.repeats)
+    main(quick=args.quick, repeats=args.repeats, clock=args.clock)

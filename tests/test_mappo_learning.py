@@ -7,6 +7,11 @@ episode return went from -0.3 (first iteration) to 7.5 after 20 iterations of 32
 iterations, about half of the measured gain. The landing task is not used here: on this
 CPU its MPC actor landed in 0 % of episodes after 135k-390k world-steps (6-9 min of
 training, several settings tried), so no landing-rate threshold could be calibrated yet.
+Measured again with the smoothness terms on normalized actions (2026-12-13, seed 0,
+64 worlds x 64 steps): landing_mpc with progress 50 and corridor_velocity 1.0 hovered
+(0 % deterministic, 290k world-steps); landing_mpc_prior's untrained actor lands 100 %
+deterministically but only ~6-20 % with its sampling noise, and 100 iterations took the
+deterministic rate to 0 % (see configs/landing_mpc_prior.yaml).
 """
 
 import jax

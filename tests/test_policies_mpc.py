@@ -107,3 +107,36 @@ def test_bad_model_and_bounds_fail_clearly():
         make_mpc_actor(10, "boat", (-1,), (1,))
     with pytest.raises(ValueError, match="rover MPC has 3 controls"):
         make_mpc_actor(10, "rover", (-1, -1), (1, 1))
+
+
+def test_absolute_position_references_and_position_prior():
+    # The untrained actor is exactly the prior: position references at the frame's origin
+    # (whatever the state and observation), horizontal position weights at the prior.
+    actor = make_mpc_actor(
+        29,
+        "quadrotor",
+        *_quadrotor_bounds(),
+        hidden=(16,),
+        weight_log10_range=(-3.0, 3.0),
+        position_offset=0.5,
+        velocity_prior=None,
+        position_reference="absolute",
+        position_prior=0.6,
+    )
+    params = actor.init(jax.random.key(0))
+    from marlmpc.policies.networks import mlp_apply
+
+    obs = jax.random.normal(jax.random.key(1), (4, 29))
+    x0 = jax.random.normal(jax.random.key(2), (4, 12))
+    cost = actor.cost(mlp_apply(params["net"], obs), x0)
+    np.testing.assert_allclose(np.asarray(cost.yref[:, :, :3]), 0.0, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(cost.yref_N[:, :3]), 0.0, atol=1e-6)
+    w = np.asarray(cost.W[:, 0])
+    np.testing.assert_allclose(w[:, :2], 10 ** (-3 + 0.6 * 6), rtol=1e-3)
+    np.testing.assert_allclose(w[:, 2:], 1.0, rtol=1e-3)
+    np.testing.assert_allclose(np.asarray(cost.W_N[:, :2]), 10**0.6, rtol=1e-3)
+    # References span +-position_offset around the origin.
+    full = actor.cost(jnp.full((1, actor.n_params), 20.0), x0[:1])
+    np.testing.assert_allclose(np.asarray(full.yref_N[0, :3]), 0.5, rtol=1e-5)
+    with pytest.raises(ValueError, match="position_reference"):
+        make_mpc_actor(29, "quadrotor", *_quadrotor_bounds(), position_reference="world")

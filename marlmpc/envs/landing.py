@@ -164,15 +164,16 @@ class LandingEnv:
 
         frame = landing_frame(sim, rover, cfg.pad_height)
         events = landing_events(frame, at_edge, cfg)
+        # Smoothness is charged on normalized actions, as in pursuit-evasion.
         terms = reward_terms(
             frame,
             state.d_xy,
             state.d_z,
             events,
-            drone_cmd,
-            state.drone_cmd,
-            rover_cmd,
-            state.rover_cmd,
+            self.drone_action(drone_cmd),
+            self.drone_action(state.drone_cmd),
+            rover_cmd / self.rover_high,
+            state.rover_cmd / self.rover_high,
             cfg,
         )
         r_drone, r_rover = agent_rewards(terms)
@@ -221,8 +222,22 @@ class LandingEnv:
         return global_state(self.frame(state))
 
     def mpc_state(self, state: LandingState) -> dict[str, Array]:
-        """drone (n, 12) [p, rpy, v, rpy rates]; rover (n, 6) [x, y, theta, vx, vy, omega]."""
-        return {"drone": dw.mpc_state(state.sim)[:, 0], "rover": rover_mpc_state(state.rover)}
+        """drone (n, 12) [p, rpy, v, rpy rates]; rover (n, 6) [x, y, theta, vx, vy, omega].
+
+        Positions are relative to the partner: the drone's to the pad centre (the rover's
+        (x, y) at height h_r), the rover's to the drone's (x, y). The models are translation
+        invariant, so this changes nothing for relative references; absolute ones (see
+        ``marlmpc.policies.mpc_actor``) then lie around the meeting point.
+        """
+        drone = dw.mpc_state(state.sim)[:, 0]
+        pad = jnp.concatenate(
+            [state.rover.pos, jnp.full_like(state.rover.pos[:, :1], self.cfg.pad_height)], -1
+        )
+        rover = rover_mpc_state(state.rover)
+        return {
+            "drone": drone.at[:, :3].add(-pad),
+            "rover": rover.at[:, :2].add(-drone[:, :2]),
+        }
 
     def set_level(self, state: LandingState, level: int | Array) -> LandingState:
         if isinstance(level, int | np.integer) and not 1 <= level <= self.n_levels:

@@ -32,14 +32,20 @@ class LandingRewardConfig:
         velocity: c_v, on max(|v_d| - v_max^d, 0)^2.
         corridor_velocity: c_xy, on sigma_c |v_d,xy|^2.
         attitude: c_Phi, on roll^2 + pitch^2 (rad^2).
-        thrust_smoothness: c_dT, on the squared change of the thrust command (N^2).
-        rpy_smoothness: c_drpy, on the squared change of the [roll, pitch, yaw] command (rad^2).
+        thrust_smoothness: c_dT, on the squared change of the normalized thrust action.
+        rpy_smoothness: c_drpy, on the squared change of the normalized [roll, pitch, yaw]
+            actions. Table 3 does not give the units of the smoothness terms; they are
+            normalized ([-1, 1] over each command's range) as in the pursuit-evasion env. In
+            physical units (rad, N) yaw's +-pi range dominated: hovering with sampling noise
+            std 0.61 (log_std -0.5) cost about 36 per step in yaw alone, so policies learned
+            to crash early (-50 once) instead of flying.
         rover_stillness: c_still, on sigma_c v_r^2 (rover body speed).
         rover_yaw_rate: c_omega, on sigma_c omega_r^2.
         rover_lateral: c_lat, on v_y,r^2 + max(-v_x,r, 0)^2.
-        rover_vx_smoothness: c_dvx, on the squared change of the vx command ((m/s)^2).
-        rover_vy_smoothness: c_dvy, on the squared change of the vy command ((m/s)^2).
-        rover_omega_smoothness: c_domega, on the squared change of the omega command.
+        rover_vx_smoothness: c_dvx, on the squared change of the normalized vx action.
+        rover_vy_smoothness: c_dvy, on the squared change of the normalized vy action.
+        rover_omega_smoothness: c_domega, on the squared change of the normalized omega
+            action (x 5 rad/s).
         rover_boundary: c_rb, per step with the rover at the arena edge.
         v_max: descent speed above which the descent penalty starts, m/s.
         v_max_drone: drone speed above which the velocity penalty starts, m/s.
@@ -112,7 +118,8 @@ class LandingConfig:
         randomize: draw mass and inertia from the level's sigmas (off for evaluation).
         success_threshold: landing rate at which the curriculum advances (the authors: 0.65).
         regress_threshold: landing rate at or below which it regresses (the authors: 0.3).
-        rewards: reward coefficients (Table 3).
+        rewards: reward coefficients (Table 3); a mapping of field overrides is accepted too
+            (as from a preset's ``env_kwargs``).
     """
 
     n_worlds: int = 128
@@ -140,6 +147,8 @@ class LandingConfig:
     rewards: LandingRewardConfig = field(default_factory=LandingRewardConfig)
 
     def __post_init__(self) -> None:
+        if isinstance(self.rewards, dict):
+            object.__setattr__(self, "rewards", LandingRewardConfig(**self.rewards))
         positive = (
             "n_worlds",
             "sim_freq",

@@ -4,8 +4,10 @@ Every term is an (n,) array (already carrying its sign and coefficient) in
 :func:`reward_terms`; the drone receives the sum of the team and drone terms, the rover the
 sum of the team and rover terms (:func:`agent_rewards`). Distances use the frame after the
 step (t) and the distances stored from the previous step (t - 1); the corridor gate
-sigma_c = sigmoid((r_corr - d_xy^t) / w). Command changes are taken in physical units (drone
-rad and N, rover m/s and rad/s) between the commands applied at t - 1 and t.
+sigma_c = sigmoid((r_corr - d_xy^t) / w). Command changes (the smoothness terms) are taken
+between the actions applied at t - 1 and t in normalized units ([-1, 1] over each command's
+range), as the pursuit-evasion env does; Table 3 does not state the units (see
+:class:`~marlmpc.envs.landing_config.LandingRewardConfig` for why not physical ones).
 """
 
 from __future__ import annotations
@@ -54,10 +56,10 @@ def reward_terms(
     prev_d_xy: Array,
     prev_d_z: Array,
     events: LandingEvents,
-    drone_cmd: Array,
-    prev_drone_cmd: Array,
-    rover_cmd: Array,
-    prev_rover_cmd: Array,
+    drone_act: Array,
+    prev_drone_act: Array,
+    rover_act: Array,
+    prev_rover_act: Array,
     cfg: LandingConfig,
 ) -> dict[str, Array]:
     """All Table 3 terms, {name: (n,)}.
@@ -66,8 +68,9 @@ def reward_terms(
         f: frame after the step.
         prev_d_xy, prev_d_z: (n,) d_xy and d_z before the step, m.
         events: events of ``f``.
-        drone_cmd, prev_drone_cmd: (n, 4) [roll, pitch, yaw (rad), thrust (N)] at t, t - 1.
-        rover_cmd, prev_rover_cmd: (n, 3) [vx, vy (m/s), omega (rad/s)] at t, t - 1.
+        drone_act, prev_drone_act: (n, 4) normalized [roll, pitch, yaw, thrust] actions applied
+            at t and t - 1 (after clipping to [-1, 1]).
+        rover_act, prev_rover_act: (n, 3) normalized [vx, vy, omega] actions at t, t - 1.
     """
     r = cfg.rewards
     d_xy, d_z = f.d_xy, f.d_z
@@ -78,8 +81,8 @@ def reward_terms(
     precision = jnp.maximum(1.0 - d_xy / cfg.landing_zone_radius, 0.0)
     v_desc = jnp.maximum(-vel[:, 2], 0.0)
     speed = jnp.linalg.norm(vel, axis=-1)
-    d_drone = drone_cmd - prev_drone_cmd
-    d_rover = rover_cmd - prev_rover_cmd
+    d_drone = drone_act - prev_drone_act
+    d_rover = rover_act - prev_rover_act
     rover_v = f.rover_body_vel
     return {
         "xy_progress": r.progress * (prev_d_xy - d_xy),

@@ -63,7 +63,8 @@ class ActorConfig:
     weight_log10_range: tuple[float, float] = (-2.0, 2.0)
     """(lo, hi): MPC diagonal weights are 10^(lo + s (hi - lo)), s the network's sigmoid."""
     position_offset: float = 0.25
-    """Position references are the current position plus an offset within +- this, in m."""
+    """Half-width in m of the position references' box: around the current position
+    (mpc_position_reference 'relative') or around the MPC state frame's origin ('absolute')."""
     drone_mass: float = 0.0406
     """Mass of the quadrotor MPC model in kg (the nominal mass; never randomized)."""
     mpc_iterations: int | None = None
@@ -71,6 +72,13 @@ class ActorConfig:
     mpc_velocity_prior: float | None = 0.9
     """Untrained MPC actor: weights on velocity states at this fraction of the log range and
     on controls at 1 - it (a velocity-damping initial policy); None: all outputs at 0.5."""
+    mpc_position_reference: Literal["relative", "absolute"] = "relative"
+    """'relative': position references are the current position plus a bounded offset;
+    'absolute': they lie in a box around the origin of the env's MPC state frame (landing:
+    the pad for the drone), so the untrained actor heads for that origin."""
+    mpc_position_prior: float | None = None
+    """Untrained MPC actor: weights on horizontal positions at this fraction of the log range
+    (None: 0.5)."""
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,8 @@ def make_actor(config: ActorConfig, spec: AgentSpec):
             drone_mass=config.drone_mass,
             iterations=config.mpc_iterations,
             velocity_prior=config.mpc_velocity_prior,
+            position_reference=config.mpc_position_reference,
+            position_prior=config.mpc_position_prior,
         )
     raise ValueError(f"actor.kind must be 'mlp' or 'mpc', got {config.kind!r}")
 

@@ -4,9 +4,12 @@ The network's outputs pass through a sigmoid s in (0, 1) and are mapped to the M
 least-squares cost (``marlmpc.mpc.LSCost``) for the horizon N:
 
 * stage-wise and terminal diagonal weights ``W = 10^(lo + s (hi - lo))``;
-* state references: components marked *relative* (positions; headings) are the MPC's
-  current state plus an offset ``offset * (2 s - 1)``; the others lie in
-  ``[ref_low, ref_high]`` (``ref_low + s (ref_high - ref_low)``);
+* state references: components marked *relative* (positions by default; headings) are the
+  MPC's current state plus an offset ``offset * (2 s - 1)``; the others lie in
+  ``[ref_low, ref_high]`` (``ref_low + s (ref_high - ref_low)``). With
+  ``position_reference="absolute"`` positions are of the second kind, within +-offset of the
+  origin of the frame the env gives the MPC state in (the landing env centres the drone's
+  on the pad), so the untrained actor (s = 0.5) steers to that origin;
 * control references span the input box ``[u_lower, u_upper]``.
 
 The MPC's first control u0 (physical units) is normalized to [-1, 1] with the agent's
@@ -45,7 +48,9 @@ _REFERENCE_BOUNDS = {
         (0, 0, 0, 1, 1, 5),
     ),
 }
-# Velocity components of each model's state: the untrained actor weights them most.
+# Position and velocity components of each model's state (for the untrained actor's prior).
+_POSITION = {"quadrotor": (0, 1, 2), "rover": (0, 1)}
+_HORIZONTAL = {"quadrotor": (0, 1), "rover": (0, 1)}
 _VELOCITY = {"quadrotor": (6, 7, 8), "rover": (3, 4, 5)}
 
 
@@ -65,6 +70,8 @@ class MPCActor:
         settings: MPC solver settings.
         init_sigmoid: (n_params,) sigmoid values the untrained network outputs (through
             its output bias), or None for 0.5 everywhere.
+        out_gain: scale of the output layer's initial weights; 0 makes the untrained actor
+            exactly the ``init_sigmoid`` prior, independent of the observation.
     """
 
     obs_dim: int
@@ -79,6 +86,7 @@ class MPCActor:
     log_std_init: float = -0.5
     settings: SolverSettings = SolverSettings()
     init_sigmoid: np.ndarray | None = None
+    out_gain: float = 0.01
 
     @property
     def act_dim(self) -> int:
@@ -91,7 +99,7 @@ class MPCActor:
         return 2 * n * (nx + nu) + 2 * nx
 
     def init(self, key: jax.Array) -> dict:
-        net = mlp_init(key, (self.obs_dim, *self.hidden, self.n_params), out_gain=0.01)
+        net = mlp_init(key, (self.obs_dim, *self.hidden, self.n_params), out_gain=self.out_gain)
         if self.init_sigmoid is not None:
             s = np.clip(self.init_sigmoid, 1e-3, 1 - 1e-3)
             last = {**net["layers"][-1], "b": jnp.asarray(np.log(s / (1 - s)), jnp.float32)}
@@ -156,6 +164,8 @@ def make_mpc_actor(
     drone_mass: float = 0.0406,
     iterations: int | None = None,
     velocity_prior: float | None = 0.9,
+    position_reference: str = "relative",
+    position_prior: float | None = None,
 ) -> MPCActor:
     """MPC actor for the agent's model ("quadrotor" or "rover") and action bounds.
 
@@ -164,6 +174,15 @@ def make_mpc_actor(
     1 - s, with zero velocity references: the initial policy is then a velocity-damping
     (hover / stand-still) controller rather than one that merely holds the input
     references. None starts every output at s = 0.5.
+
+    ``position_reference``: "relative" (position references are the current position plus
+    an offset within +-``position_offset``) or "absolute" (within +-``position_offset`` of
+    the MPC state frame's origin). ``position_prior``: if set, the untrained actor's
+    weights on positions (stage and terminal) sit at this fraction of the weight range;
+    with absolute references the initial policy then flies (drives) to the frame's origin.
+    The output layer then starts at zero weights: with gain 0.01 its observation-dependent
+    part moved the absolute position references by centimetres, and the untrained landing
+    drone's deterministic landing rate fell from 59 % (constant outputs) to 5-25 %.
     """
     if model == "quadrotor":
         ocp = quadrotor_ocp(horizon=horizon, dt=dt, mass=drone_mass)
@@ -179,17 +198,30 @@ def make_mpc_actor(
         # The MPC's input box is the agent's action range, so u0 maps into [-1, 1].
         ocp = dataclasses.replace(ocp, u_lower=low, u_upper=high)
     scale, ref_lo, ref_hi = (np.asarray(v, np.float64) for v in _REFERENCE_BOUNDS[model])
-    scale = np.where(np.isnan(scale), position_offset, scale)
+    pos = list(_POSITION[model])
+    if position_reference == "relative":
+        scale[pos] = position_offset
+    elif position_reference == "absolute":
+        scale[pos], ref_lo[pos], ref_hi[pos] = 0.0, -position_offset, position_offset
+    else:
+        raise ValueError(
+            f"position_reference must be 'relative' or 'absolute', got {position_reference!r}"
+        )
     settings = SolverSettings() if iterations is None else SolverSettings(iterations=iterations)
     init_s = None
-    if velocity_prior is not None:
+    if velocity_prior is not None or position_prior is not None:
         nx, nu, n = ocp.nx, ocp.nu, ocp.horizon
         ny = nx + nu
         stage_w = np.full((n, ny), 0.5)
-        stage_w[:, list(_VELOCITY[model])] = velocity_prior
-        stage_w[:, nx:] = 1.0 - velocity_prior
         terminal_w = np.full(nx, 0.5)
-        terminal_w[list(_VELOCITY[model])] = velocity_prior
+        if velocity_prior is not None:
+            stage_w[:, list(_VELOCITY[model])] = velocity_prior
+            stage_w[:, nx:] = 1.0 - velocity_prior
+            terminal_w[list(_VELOCITY[model])] = velocity_prior
+        if position_prior is not None:
+            xy = list(_HORIZONTAL[model])
+            stage_w[:, xy] = position_prior
+            terminal_w[xy] = position_prior
         refs = np.full(n * ny, 0.5)
         init_s = np.concatenate([refs, stage_w.reshape(-1), np.full(nx, 0.5), terminal_w])
     return MPCActor(
@@ -205,4 +237,5 @@ def make_mpc_actor(
         log_std_init=log_std_init,
         settings=settings,
         init_sigmoid=init_s,
+        out_gain=0.0 if position_prior is not None else 0.01,
     )

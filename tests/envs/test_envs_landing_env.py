@@ -114,9 +114,14 @@ def test_observations_and_mpc_states_read_the_state(env, step, reset):
     rel = pos - np.pad(np.asarray(rover.pos), ((0, 0), (0, 1)))
     np.testing.assert_allclose(obs["drone"][:, 26:29], rel, atol=1e-6)
     np.testing.assert_allclose(obs["rover"][:, 7:10], rel, atol=1e-6)
+    # MPC states: the drone's position relative to the pad centre, the rover's to the drone.
     mpc = env.mpc_state(state)
-    np.testing.assert_allclose(mpc["rover"], rover_mpc_state(rover), atol=1e-6)
-    np.testing.assert_allclose(mpc["drone"], dw.mpc_state(sim)[:, 0], atol=1e-6)
+    want_drone = np.array(dw.mpc_state(sim)[:, 0])
+    want_drone[:, :3] = rel - np.array([0.0, 0.0, env.cfg.pad_height])
+    want_rover = np.array(rover_mpc_state(rover))
+    want_rover[:, :2] = -rel[:, :2]
+    np.testing.assert_allclose(mpc["drone"], want_drone, atol=1e-6)
+    np.testing.assert_allclose(mpc["rover"], want_rover, atol=1e-6)
     # The rover is moving at level 3, its planar speed limited to 0.6 m/s.
     speed = np.linalg.norm(np.asarray(mpc["rover"])[:, 3:5], axis=1)
     assert np.all(speed > 0.3) and np.all(speed <= 0.6 + 1e-5)
@@ -233,3 +238,18 @@ def test_rover_is_held_at_the_arena_edge_and_penalized(env, step, reset):
     np.testing.assert_allclose(state.rover.pos[:, 0], edge)
     assert np.all(np.asarray(infos["events"]["rover_at_edge"]))
     np.testing.assert_allclose(infos["reward_terms"]["rover_boundary"], -1.0)
+
+
+def test_smoothness_is_charged_on_normalized_actions(env, step, reset):
+    # From hover, a full-range yaw step (normalized 0 -> 1, pi rad) and a rover omega step
+    # (0 -> 0.5, i.e. 2.5 rad/s) cost c * 1^2 and c * 0.5^2, as in pursuit-evasion.
+    _, state = reset(jax.random.key(5))
+    act = hover(env, rover_cmd=(0.0, 0.0, 0.5))
+    act["drone"] = act["drone"].at[:, 2].set(1.0)
+    terms = step(jax.random.key(6), state, act)[4]["reward_terms"]
+    r = env.cfg.rewards
+    np.testing.assert_allclose(terms["rpy_smoothness"], -r.rpy_smoothness * 1.0, rtol=1e-5)
+    np.testing.assert_allclose(terms["thrust_smoothness"], 0.0, atol=1e-9)
+    np.testing.assert_allclose(
+        terms["rover_omega_smoothness"], -r.rover_omega_smoothness * 0.25, rtol=1e-5
+    )

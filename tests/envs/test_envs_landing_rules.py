@@ -151,9 +151,11 @@ def test_every_reward_term_matches_a_hand_computation():
         prev_dxy=0.35,
         prev_dz=0.7,
         ev=ev,
+        # Smoothness acts on normalized actions (drone [roll, pitch, yaw, thrust], rover
+        # [vx, vy, omega], each in [-1, 1]).
         dcmd=[0.1, 0.0, -0.2, 0.45],
         dprev=[0.0, 0.0, 0.0, 0.40],
-        rcmd=[0.2, -0.1, 2.0],
+        rcmd=[0.2, -0.1, 0.4],
         rprev=[0.0, 0.0, 0.0],
     )
     g = 0.5
@@ -177,7 +179,7 @@ def test_every_reward_term_matches_a_hand_computation():
         "rover_lateral": -0.2 * (0.04 + 0.16),
         "rover_vx_smoothness": -0.03 * 0.04,
         "rover_vy_smoothness": -0.03 * 0.01,
-        "rover_omega_smoothness": -0.001 * 4.0,
+        "rover_omega_smoothness": -0.001 * 0.16,
         "rover_boundary": -1.0,
     }
     assert set(terms) == set(ALL_TERMS) == set(want)

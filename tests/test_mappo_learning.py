@@ -9,9 +9,10 @@ CPU its MPC actor landed in 0 % of episodes after 135k-390k world-steps (6-9 min
 training, several settings tried), so no landing-rate threshold could be calibrated yet.
 Measured again with the smoothness terms on normalized actions (2026-12-13, seed 0,
 64 worlds x 64 steps): landing_mpc with progress 50 and corridor_velocity 1.0 hovered
-(0 % deterministic, 290k world-steps); landing_mpc_prior's untrained actor lands 100 %
-deterministically but only ~6-20 % with its sampling noise, and 100 iterations took the
-deterministic rate to 0 % (see configs/landing_mpc_prior.yaml).
+(0 % deterministic, 290k world-steps). An untrained MPC actor with a hand-set prior
+(mpc_dt 0.1, absolute position references within 0.5 m of the pad, weights 10^[-3, 3] at
+mid range except horizontal position 10^0.6, log_std_init -4) lands 100 % deterministically
+but only ~6-20 % with its sampling noise, and 100 iterations took the deterministic rate to 0 %.
 """
 
 import jax

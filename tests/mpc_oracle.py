@@ -159,3 +159,50 @@ def random_problems(kind: str, rng: np.random.Generator, count: int, horizon: in
     yref_N = x0 + rng.normal(size=(count, nx)) * x_noise
     W_N = 10.0 ** rng.uniform(-2, 2, (count, nx))
     return x0, yref, W, yref_N, W_N
+
+
+def implicit_jacobian(ocp, problems) -> np.ndarray:
+    """d u0 / d p of our solver in float64, (count, nu, p.size), p ordered as Oracle.pack."""
+    import jax
+    import jax.numpy as jnp
+
+    from marlmpc.mpc import LSCost, solve
+
+    def u0(x0, *cost):
+        return solve(ocp, x0, LSCost(*cost)).u[..., 0, :]
+
+    count = problems[0].shape[0]
+    with jax.enable_x64(True):
+        args = [jnp.asarray(a, jnp.float64) for a in problems]
+        jac = jax.jit(jax.vmap(jax.jacrev(u0, argnums=(0, 1, 2, 3, 4))))(*args)
+        return np.concatenate([np.asarray(j).reshape(count, ocp.nu, -1) for j in jac], axis=2)
+
+
+def finite_difference_error(oracle: Oracle, problems, J: np.ndarray, check_base=None):
+    """(worst |J - FD|, entries compared, entries skipped) against central differences of IPOPT.
+
+    Entries whose active set changes within the step (or whose one-sided slopes differ by
+    more than 1e-4: a kink) are skipped. ``check_base(g)`` may assert on each base solution's
+    constraint values.
+    """
+    worst, compared, skipped = 0.0, 0, 0
+    for i in range(J.shape[0]):
+        p = Oracle.pack(*[a[i] for a in problems])
+        u_base, _, g, act = oracle.solve(p)
+        if check_base is not None:
+            check_base(g)
+        for j in range(p.size):
+            h = 1e-5 * max(1.0, abs(p[j]))
+            pp, pm = p.copy(), p.copy()
+            pp[j] += h
+            pm[j] -= h
+            up, _, _, act_p = oracle.solve(pp, u_base)
+            um, _, _, act_m = oracle.solve(pm, u_base)
+            forward, backward = (up[0] - u_base[0]) / h, (u_base[0] - um[0]) / h
+            changed = not (np.array_equal(act, act_p) and np.array_equal(act, act_m))
+            if changed or np.abs(forward - backward).max() > 1e-4:
+                skipped += 1
+                continue
+            compared += 1
+            worst = max(worst, np.abs(0.5 * (forward + backward) - J[i, :, j]).max())
+    return worst, compared, skipped

@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from mpc_oracle import Oracle, rover_f
+from mpc_oracle import Oracle, finite_difference_error, implicit_jacobian, rover_f
 
 from marlmpc.dynamics.mecanum import X3, wheel_matrix
 from marlmpc.dynamics.rover import NU, NX, action_bounds, rover_dynamics
@@ -85,34 +85,12 @@ def test_disk_avoidance_gradients_match_ipopt_finite_differences():
     count = 8
     problems = _problems(count, seed=5)
 
-    def u0(*a):
-        return solve(ocp, a[0], LSCost(*a[1:])).u[..., 0, :]
-
-    with jax.enable_x64(True):
-        args = [jnp.asarray(a) for a in problems]
-        jac = jax.jit(jax.vmap(jax.jacrev(u0, argnums=(0, 1, 2, 3, 4))))(*args)
-        # Same order as Oracle.pack: x0, yref, W, yref_N, W_N.
-        J = np.concatenate([np.asarray(j).reshape(count, NU, -1) for j in jac], axis=2)
+    J = implicit_jacobian(ocp, problems)
     assert np.all(np.isfinite(J))
-    worst, compared, skipped = 0.0, 0, 0
-    for i in range(count):
-        p = Oracle.pack(*[a[i] for a in problems])
-        u_base, _, g, act = oracle.solve(p)
+
+    def disk_binds(g):
         assert np.any(np.abs(g[4::5]) < 1e-6), "the disk should bind"
-        for j in range(p.size):
-            h = 1e-5 * max(1.0, abs(p[j]))
-            pp, pm = p.copy(), p.copy()
-            pp[j] += h
-            pm[j] -= h
-            up, _, _, act_p = oracle.solve(pp, u_base)
-            um, _, _, act_m = oracle.solve(pm, u_base)
-            forward, backward = (up[0] - u_base[0]) / h, (u_base[0] - um[0]) / h
-            # A kink (active-set change inside the step) shows as one-sided slopes that differ.
-            changed = not (np.array_equal(act, act_p) and np.array_equal(act, act_m))
-            if changed or np.abs(forward - backward).max() > 1e-4:
-                skipped += 1
-                continue
-            compared += 1
-            worst = max(worst, np.abs(0.5 * (forward + backward) - J[i, :, j]).max())
+
+    worst, compared, skipped = finite_difference_error(oracle, problems, J, disk_binds)
     assert skipped <= 0.1 * (compared + skipped)
     assert worst <= 1e-4, f"max |du0/dp - FD| = {worst:.3g}"

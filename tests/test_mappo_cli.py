@@ -46,3 +46,42 @@ def test_train_writes_a_run_refuses_to_overwrite_and_resumes(tmp_path):
     assert [r["iteration"] for r in read_metrics(run_dir)] == [1.0, 2.0]
     missing = marlmpc("train", "--resume", str(tmp_path / "nothing"))
     assert missing.returncode != 0 and "no checkpoint" in missing.stderr
+
+
+def test_training_success_rates_pool_episodes(tmp_path):
+    from marlmpc.mappo.commands import training_success_rates
+
+    rows = [(0.0, 0), (0.5, 4), (1.0, 1), (0.25, 8), (0.0, 2)]  # (success_rate, episodes)
+    csv = tmp_path / "metrics.csv"
+    csv.write_text("iteration,success_rate,episodes\n")
+    with csv.open("a") as f:
+        for i, (rate, n) in enumerate(rows):
+            f.write(f"{i + 1},{rate},{n}\n")
+    first, last = training_success_rates(csv, window=2)
+    assert first == pytest.approx(2 / 4)  # iterations 1-2: 0 of 0 and 2 of 4 landed
+    assert last == pytest.approx(2 / 10)  # iterations 4-5: 2 of 8 and 0 of 2
+
+
+def test_mpc_priors_reach_each_agents_actor_and_bad_groups_are_named():
+    from marlmpc.mappo.commands import QUICKSTART
+    from marlmpc.mappo.learners import Learners
+    from marlmpc.mappo.presets import load_preset
+    from marlmpc.mappo.run import make_env
+
+    overrides = {k: v for k, v in QUICKSTART.items() if k not in ("name", "max_minutes")}
+    config = load_preset("landing_mpc", {**overrides, "ppo": {"n_worlds": 2}})
+    env = make_env(config)
+    learners = Learners.build(env, config.actor, config.critic)
+    drone, rover = learners.actors["drone"], learners.actors["rover"]
+    n = drone.ocp.horizon * (drone.ocp.nx + drone.ocp.nu)
+    # Quadrotor: horizontal position weights at 0.85, height reference at 0.4; the rover has
+    # no velocity_xy or position_z group, so only its position_xy weights move.
+    assert drone.init_sigmoid[n + 0] == pytest.approx(0.85)
+    assert drone.init_sigmoid[n + 6] == pytest.approx(0.65)
+    assert drone.init_sigmoid[2] == pytest.approx(0.4)
+    m = rover.ocp.horizon * (rover.ocp.nx + rover.ocp.nu)
+    assert rover.init_sigmoid[m + 0] == pytest.approx(0.85)
+    assert rover.init_sigmoid[m + 3] == pytest.approx(0.5)
+    bad = load_preset("landing_mpc", {"actor": {"mpc_weight_prior": {"wings": 0.5}}})
+    with pytest.raises(ValueError, match="mpc_weight_prior: unknown groups \\['wings'\\]"):
+        Learners.build(make_env(bad), bad.actor, bad.critic)

@@ -4,15 +4,8 @@ Calibration (2-core CPU shared with other jobs, 2026-12-13): on the toy task (th
 rover-model robots reaching a goal, one shared and one own actor), the MPC actor's mean
 episode return went from -0.3 (first iteration) to 7.5 after 20 iterations of 32 worlds x
 40 steps (~25 s after ~90 s of compilation). The test asserts a rise above 4.0 within 30
-iterations, about half of the measured gain. The landing task is not used here: on this
-CPU its MPC actor landed in 0 % of episodes after 135k-390k world-steps (6-9 min of
-training, several settings tried), so no landing-rate threshold could be calibrated yet.
-Measured again with the smoothness terms on normalized actions (2026-12-13, seed 0,
-64 worlds x 64 steps): landing_mpc with progress 50 and corridor_velocity 1.0 hovered
-(0 % deterministic, 290k world-steps). An untrained MPC actor with a hand-set prior
-(mpc_dt 0.1, absolute position references within 0.5 m of the pad, weights 10^[-3, 3] at
-mid range except horizontal position 10^0.6, log_std_init -4) lands 100 % deterministically
-but only ~6-20 % with its sampling noise, and 100 iterations took the deterministic rate to 0 %.
+iterations, about half of the measured gain. The landing task's learning test is
+tests/test_landing_learning.py.
 """
 
 import jax

@@ -140,3 +140,43 @@ def test_absolute_position_references_and_position_prior():
     np.testing.assert_allclose(np.asarray(full.yref_N[0, :3]), 0.5, rtol=1e-5)
     with pytest.raises(ValueError, match="position_reference"):
         make_mpc_actor(29, "quadrotor", *_quadrotor_bounds(), position_reference="world")
+
+
+def test_weight_and_reference_priors_set_named_groups_and_reject_unknown_ones():
+    prior = {"position_xy": 0.85, "velocity_xy": 0.65, "controls": 0.25}
+    actor = make_mpc_actor(
+        29,
+        "quadrotor",
+        *_quadrotor_bounds(),
+        hidden=(16,),
+        weight_log10_range=(-3.0, 3.0),
+        velocity_prior=None,
+        weight_prior=prior,
+        position_reference="absolute",
+        position_offset=0.5,
+        reference_prior={"position_z": 0.4},
+    )
+    params = actor.init(jax.random.key(0))
+    from marlmpc.policies.networks import mlp_apply
+
+    obs = jax.random.normal(jax.random.key(1), (3, 29))
+    x0 = jax.random.normal(jax.random.key(2), (3, 12))
+    cost = actor.cost(mlp_apply(params["net"], obs), x0)
+    expected = np.ones(16)
+    expected[[0, 1]] = 10 ** (-3 + 0.85 * 6)
+    expected[[6, 7]] = 10 ** (-3 + 0.65 * 6)
+    expected[12:] = 10 ** (-3 + 0.25 * 6)
+    for k in range(actor.ocp.horizon):
+        np.testing.assert_allclose(
+            np.asarray(cost.W[:, k]), np.broadcast_to(expected, (3, 16)), rtol=1e-3
+        )
+    np.testing.assert_allclose(np.asarray(cost.W_N[0]), expected[:12], rtol=1e-3)
+    # Height reference 0.1 m below the frame's origin, horizontal ones at it.
+    np.testing.assert_allclose(np.asarray(cost.yref[:, :, :3]), [[[0, 0, -0.1]] * 2] * 3, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(cost.yref_N[:, :3]), [[0, 0, -0.1]] * 3, atol=1e-6)
+    with pytest.raises(ValueError, match="unknown quadrotor weight_prior groups \\['wheels'\\]"):
+        make_mpc_actor(29, "quadrotor", *_quadrotor_bounds(), weight_prior={"wheels": 0.5})
+    with pytest.raises(ValueError, match="must lie in \\(0, 1\\)"):
+        make_mpc_actor(29, "quadrotor", *_quadrotor_bounds(), weight_prior={"controls": 1.5})
+    with pytest.raises(ValueError, match="unknown rover reference_prior groups \\['position_z'\\]"):
+        make_mpc_actor(15, "rover", (-1, -1, -5), (1, 1, 5), reference_prior={"position_z": 0.4})

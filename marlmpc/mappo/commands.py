@@ -15,12 +15,33 @@ from pathlib import Path
 from marlmpc.mappo.config import TrainConfig
 
 # The quickstart: MPC actors on the landing task's first level, sized for a 2-core CPU.
+# The drone's untrained MPC actor is a hand-set landing controller (the paper leaves the
+# initial policy open): dt 0.1 s (at the paper's 0.02 s the 0.04 s horizon hardly sees
+# positions), position references absolute around the pad, every weight at 10^0 except the
+# horizontal position (10^2.1) and velocity (10^0.9) weights, the height reference 0.1 m
+# below the pad surface. Measured on level 1 (64 episodes, untrained): it lands in 100 % with
+# deterministic actions, 100 % / 86 % / 27 % with exploration noise std 0.05 / 0.08 / 0.135
+# on every normalized action; PPO starts at std 0.135 (log-std -2) and has to raise the
+# landing rate with noise. Weaker priors failed: horizontal position weight 10^0.6 and
+# velocity 10^0: 98 % deterministic but 2 % at std 0.05 (it drifts past the pad's 0.07 m
+# landing zone), and PPO turned it into hovering (0 %).
+QUICKSTART_ACTOR = {
+    "log_std_init": -2.0,
+    "mpc_iterations": 12,
+    "mpc_dt": 0.1,
+    "mpc_position_reference": "absolute",
+    "position_offset": 0.5,
+    "weight_log10_range": (-3.0, 3.0),
+    "mpc_velocity_prior": None,
+    "mpc_weight_prior": {"position_xy": 0.85, "velocity_xy": 0.65},
+    "mpc_reference_prior": {"position_z": 0.4},
+}
 QUICKSTART = {
     "name": "quickstart",
     "curriculum": False,
     "max_minutes": 6.0,
     "ppo": {"n_worlds": 64, "rollout_length": 64, "minibatches": 2, "lr": 5e-4},
-    "actor": {"log_std_init": -2.0, "mpc_iterations": 12},
+    "actor": QUICKSTART_ACTOR,
 }
 
 
@@ -144,15 +165,36 @@ def quickstart_command(runs: Path, minutes: float) -> int:
     scores = evaluate(result.algo, result.state, jax.random.key(config.seed + 1), max_steps=1088)
     (run_dir / "evaluation.json").write_text(json.dumps(scores, indent=2))
     figure = plot_training_curve(run_dir)
+    first, last = training_success_rates(run_dir / run.METRICS)
     print(
         f"landing rate {scores['success_rate']:.1%} over {scores['episodes']:.0f} evaluation"
-        f" episodes (deterministic actions)"
+        f" episodes (deterministic actions); while training (sampled actions) {first:.1%} in"
+        f" the first and {last:.1%} in the last {WINDOW} iterations"
     )
     print(f"metrics:        {run_dir / run.METRICS}  (TensorBoard: {run_dir / 'tb'})")
     print(f"training curve: {figure}")
     print(f"evaluation:     {run_dir / 'evaluation.json'}")
     print(f"checkpoint:     {run_dir / 'checkpoint.npz'}")
     return 0
+
+
+WINDOW = 10
+
+
+def training_success_rates(metrics_csv: Path, window: int = WINDOW) -> tuple[float, float]:
+    """Success rate over the episodes completed in the first and in the last ``window``
+    iterations of a run's metrics CSV (episodes pooled, not per-iteration rates averaged)."""
+    import csv
+
+    with open(metrics_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
+
+    def pooled(part: list[dict]) -> float:
+        episodes = sum(float(r["episodes"]) for r in part)
+        landed = sum(float(r["success_rate"]) * float(r["episodes"]) for r in part)
+        return landed / episodes if episodes else 0.0
+
+    return pooled(rows[:window]), pooled(rows[-window:])
 
 
 def _steps_guess(config: TrainConfig) -> int:

@@ -79,6 +79,15 @@ class ActorConfig:
     mpc_position_prior: float | None = None
     """Untrained MPC actor: weights on horizontal positions at this fraction of the log range
     (None: 0.5)."""
+    mpc_weight_prior: dict[str, float] | None = None
+    """Untrained MPC actor: {group: fraction of the log range} for named weight groups of
+    the agent's MPC model (quadrotor: position_xy, position_z, attitude, velocity_xy,
+    velocity_z, body_rates, controls; rover: position_xy, heading, velocity, controls),
+    applied after the two priors above; groups a model lacks are skipped."""
+    mpc_reference_prior: dict[str, float] | None = None
+    """Untrained MPC actor: {group: sigmoid value} of the references of named groups (0.5:
+    the middle of the reference's range), same group names; groups a model lacks are
+    skipped."""
 
 
 @dataclass(frozen=True)

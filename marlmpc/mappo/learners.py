@@ -45,8 +45,27 @@ def make_actor(config: ActorConfig, spec: AgentSpec):
             velocity_prior=config.mpc_velocity_prior,
             position_reference=config.mpc_position_reference,
             position_prior=config.mpc_position_prior,
+            weight_prior=_model_groups(config.mpc_weight_prior, spec.mpc_model),
+            reference_prior=_model_groups(
+                config.mpc_reference_prior, spec.mpc_model, "mpc_reference_prior"
+            ),
         )
     raise ValueError(f"actor.kind must be 'mlp' or 'mpc', got {config.kind!r}")
+
+
+def _model_groups(
+    prior: dict[str, float] | None, model: str, field: str = "mpc_weight_prior"
+) -> dict[str, float] | None:
+    """The entries of ``prior`` that name weight groups of ``model``; unknown names raise."""
+    if not prior:
+        return None
+    from marlmpc.policies.mpc_actor import WEIGHT_GROUPS
+
+    known = {g for groups in WEIGHT_GROUPS.values() for g in groups}
+    unknown = sorted(set(prior) - known)
+    if unknown:
+        raise ValueError(f"actor.{field}: unknown groups {unknown}; known: {sorted(known)}")
+    return {k: v for k, v in prior.items() if k in WEIGHT_GROUPS[model]} or None
 
 
 @dataclass(frozen=True)

@@ -52,6 +52,25 @@ _REFERENCE_BOUNDS = {
 _POSITION = {"quadrotor": (0, 1, 2), "rover": (0, 1)}
 _HORIZONTAL = {"quadrotor": (0, 1), "rover": (0, 1)}
 _VELOCITY = {"quadrotor": (6, 7, 8), "rover": (3, 4, 5)}
+# Named groups of cost components (indices into y = [x, u]) for the weight and reference
+# priors of ``make_mpc_actor``.
+WEIGHT_GROUPS = {
+    "quadrotor": {
+        "position_xy": (0, 1),
+        "position_z": (2,),
+        "attitude": (3, 4, 5),
+        "velocity_xy": (6, 7),
+        "velocity_z": (8,),
+        "body_rates": (9, 10, 11),
+        "controls": (12, 13, 14, 15),
+    },
+    "rover": {
+        "position_xy": (0, 1),
+        "heading": (2,),
+        "velocity": (3, 4, 5),
+        "controls": (6, 7, 8),
+    },
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,6 +185,8 @@ def make_mpc_actor(
     velocity_prior: float | None = 0.9,
     position_reference: str = "relative",
     position_prior: float | None = None,
+    weight_prior: dict[str, float] | None = None,
+    reference_prior: dict[str, float] | None = None,
 ) -> MPCActor:
     """MPC actor for the agent's model ("quadrotor" or "rover") and action bounds.
 
@@ -183,6 +204,14 @@ def make_mpc_actor(
     The output layer then starts at zero weights: with gain 0.01 its observation-dependent
     part moved the absolute position references by centimetres, and the untrained landing
     drone's deterministic landing rate fell from 59 % (constant outputs) to 5-25 %.
+
+    ``weight_prior``: {group: s} for named groups of ``WEIGHT_GROUPS[model]`` (e.g.
+    ``{"position_xy": 0.85, "velocity_xy": 0.65}``), applied after the two priors above to
+    the stage and terminal weights of those components. ``reference_prior``: the same for
+    the references' sigmoid values (s = 0.5 is the middle of a reference's range; with
+    absolute positions and ``position_offset`` 0.5 m, ``{"position_z": 0.4}`` puts the height
+    reference 0.1 m below the frame's origin). Either zeroes the output layer's initial
+    weights, so the untrained actor is exactly the prior.
     """
     if model == "quadrotor":
         ocp = quadrotor_ocp(horizon=horizon, dt=dt, mass=drone_mass)
@@ -208,12 +237,22 @@ def make_mpc_actor(
             f"position_reference must be 'relative' or 'absolute', got {position_reference!r}"
         )
     settings = SolverSettings() if iterations is None else SolverSettings(iterations=iterations)
+    priors = {"weight_prior": weight_prior or {}, "reference_prior": reference_prior or {}}
+    groups = WEIGHT_GROUPS[model]
+    for label, prior in priors.items():
+        unknown = sorted(set(prior) - set(groups))
+        if unknown:
+            raise ValueError(
+                f"unknown {model} {label} groups {unknown}; known: {', '.join(groups)}"
+            )
+        for name, frac in prior.items():
+            if not 0.0 < frac < 1.0:
+                raise ValueError(f"{label}[{name!r}] must lie in (0, 1), got {frac!r}")
+    shaped = bool(weight_prior or reference_prior)
     init_s = None
-    if velocity_prior is not None or position_prior is not None:
+    if velocity_prior is not None or position_prior is not None or shaped:
         nx, nu, n = ocp.nx, ocp.nu, ocp.horizon
-        ny = nx + nu
-        stage_w = np.full((n, ny), 0.5)
-        terminal_w = np.full(nx, 0.5)
+        stage_w, terminal_w = np.full((n, nx + nu), 0.5), np.full(nx, 0.5)
         if velocity_prior is not None:
             stage_w[:, list(_VELOCITY[model])] = velocity_prior
             stage_w[:, nx:] = 1.0 - velocity_prior
@@ -222,8 +261,16 @@ def make_mpc_actor(
             xy = list(_HORIZONTAL[model])
             stage_w[:, xy] = position_prior
             terminal_w[xy] = position_prior
-        refs = np.full(n * ny, 0.5)
-        init_s = np.concatenate([refs, stage_w.reshape(-1), np.full(nx, 0.5), terminal_w])
+        stage_r, terminal_r = np.full((n, nx + nu), 0.5), np.full(nx, 0.5)
+        for (stage, terminal), prior in (
+            ((stage_w, terminal_w), priors["weight_prior"]),
+            ((stage_r, terminal_r), priors["reference_prior"]),
+        ):
+            for name, frac in prior.items():
+                comps = list(groups[name])
+                stage[:, comps] = frac
+                terminal[[c for c in comps if c < nx]] = frac
+        init_s = np.concatenate([stage_r.reshape(-1), stage_w.reshape(-1), terminal_r, terminal_w])
     return MPCActor(
         obs_dim=obs_dim,
         ocp=ocp,
@@ -237,5 +284,5 @@ def make_mpc_actor(
         log_std_init=log_std_init,
         settings=settings,
         init_sigmoid=init_s,
-        out_gain=0.0 if position_prior is not None else 0.01,
+        out_gain=0.0 if position_prior is not None or shaped else 0.01,
     )

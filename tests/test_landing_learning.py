@@ -1,7 +1,8 @@
 """Learning test: the MPC actors raise their landing rate on landing level 1.
 
-Settings are the quickstart's (``marlmpc.mappo.commands.QUICKSTART``: 64 worlds x 64 steps,
-dt 0.1 s MPC with the hand-set landing prior, exploration log-std -2). The landing rate is
+Settings are the quickstart's (preset ``landing_mpc_prior`` with
+``marlmpc.mappo.commands.QUICKSTART``: 64 worlds x 64 steps, lr 5e-4, dt 0.1 s MPC with the
+hand-set landing prior, exploration log-std -2). The landing rate is
 the training one (sampled actions): landed episodes over episodes completed in a window of
 iterations.
 
@@ -19,7 +20,7 @@ import jax
 import numpy as np
 import pytest
 
-from marlmpc.mappo.commands import QUICKSTART
+from marlmpc.mappo.commands import QUICKSTART, QUICKSTART_PRESET
 from marlmpc.mappo.presets import load_preset
 from marlmpc.mappo.run import make_env
 from marlmpc.mappo.trainer import MAPPO
@@ -37,7 +38,7 @@ def _rate(landed: list[float], episodes: list[float]) -> float:
 @pytest.mark.slow
 def test_mpc_actors_raise_the_landing_rate():
     overrides = {k: v for k, v in QUICKSTART.items() if k not in ("name", "max_minutes")}
-    config = load_preset("landing_mpc", overrides)
+    config = load_preset(QUICKSTART_PRESET, overrides)
     algo = MAPPO(make_env(config), config)
     state = algo.init()
     landed, episodes, nonconverged = [], [], []

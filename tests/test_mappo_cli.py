@@ -63,13 +63,13 @@ def test_training_success_rates_pool_episodes(tmp_path):
 
 
 def test_mpc_priors_reach_each_agents_actor_and_bad_groups_are_named():
-    from marlmpc.mappo.commands import QUICKSTART
+    from marlmpc.mappo.commands import QUICKSTART, QUICKSTART_PRESET
     from marlmpc.mappo.learners import Learners
     from marlmpc.mappo.presets import load_preset
     from marlmpc.mappo.run import make_env
 
     overrides = {k: v for k, v in QUICKSTART.items() if k not in ("name", "max_minutes")}
-    config = load_preset("landing_mpc", {**overrides, "ppo": {"n_worlds": 2}})
+    config = load_preset(QUICKSTART_PRESET, {**overrides, "ppo": {"n_worlds": 2}})
     env = make_env(config)
     learners = Learners.build(env, config.actor, config.critic)
     drone, rover = learners.actors["drone"], learners.actors["rover"]

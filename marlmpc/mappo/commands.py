@@ -14,34 +14,15 @@ from pathlib import Path
 
 from marlmpc.mappo.config import TrainConfig
 
-# The quickstart: MPC actors on the landing task's first level, sized for a 2-core CPU.
-# The drone's untrained MPC actor is a hand-set landing controller (the paper leaves the
-# initial policy open): dt 0.1 s (at the paper's 0.02 s the 0.04 s horizon hardly sees
-# positions), position references absolute around the pad, every weight at 10^0 except the
-# horizontal position (10^2.1) and velocity (10^0.9) weights, the height reference 0.1 m
-# below the pad surface. Measured on level 1 (64 episodes, untrained): it lands in 100 % with
-# deterministic actions, 100 % / 86 % / 27 % with exploration noise std 0.05 / 0.08 / 0.135
-# on every normalized action; PPO starts at std 0.135 (log-std -2) and has to raise the
-# landing rate with noise. Weaker priors failed: horizontal position weight 10^0.6 and
-# velocity 10^0: 98 % deterministic but 2 % at std 0.05 (it drifts past the pad's 0.07 m
-# landing zone), and PPO turned it into hovering (0 %).
-QUICKSTART_ACTOR = {
-    "log_std_init": -2.0,
-    "mpc_iterations": 12,
-    "mpc_dt": 0.1,
-    "mpc_position_reference": "absolute",
-    "position_offset": 0.5,
-    "weight_log10_range": (-3.0, 3.0),
-    "mpc_velocity_prior": None,
-    "mpc_weight_prior": {"position_xy": 0.85, "velocity_xy": 0.65},
-    "mpc_reference_prior": {"position_z": 0.4},
-}
+# The quickstart: preset ``landing_mpc_prior`` (MPC actors whose untrained drone actor
+# already lands; see the preset) on the landing task's first level, sized for a 2-core CPU.
+QUICKSTART_PRESET = "landing_mpc_prior"
 QUICKSTART = {
     "name": "quickstart",
     "curriculum": False,
     "max_minutes": 6.0,
     "ppo": {"n_worlds": 64, "rollout_length": 64, "minibatches": 2, "lr": 5e-4},
-    "actor": QUICKSTART_ACTOR,
+    "actor": {"mpc_iterations": 12},
 }
 
 
@@ -154,7 +135,7 @@ def quickstart_command(runs: Path, minutes: float) -> int:
     from marlmpc.mappo.evaluate import evaluate
     from marlmpc.mappo.presets import load_preset
 
-    config = load_preset("landing_mpc", {**QUICKSTART, "max_minutes": minutes})
+    config = load_preset(QUICKSTART_PRESET, {**QUICKSTART, "max_minutes": minutes})
     run_dir = run.prepare_run_dir(config, runs, force=True)
     print(f"quickstart: MPC actors (drone + rover) on landing level 1 for {minutes:g} min")
     tic = time.perf_counter()

@@ -13,7 +13,7 @@ windows of 10 iterations then reached 0.40 (iteration 33), 0.50 (38), 0.60 (52) 
 (62), with the log-std almost unchanged (std 0.135 -> 0.128 in a 59-iteration run), so the
 rise comes from the MPC cost parameters. The test asserts an initial rate below 0.45 and a
 window at 0.5 or more within 80 iterations, and stops at the first such window (iteration
-38 here: ~3.5 min with compilation).
+38 here: ~3.5 min with compilation; seeds 1 and 2 reached 0.5 at iterations 44 and 36).
 """
 
 import jax

@@ -59,13 +59,13 @@ def _model_groups(
     """The entries of ``prior`` that name weight groups of ``model``; unknown names raise."""
     if not prior:
         return None
-    from marlmpc.policies.mpc_actor import WEIGHT_GROUPS
+    from marlmpc.policies.mpc_actor import COST_GROUPS
 
-    known = {g for groups in WEIGHT_GROUPS.values() for g in groups}
+    known = {g for groups in COST_GROUPS.values() for g in groups}
     unknown = sorted(set(prior) - known)
     if unknown:
         raise ValueError(f"actor.{field}: unknown groups {unknown}; known: {sorted(known)}")
-    return {k: v for k, v in prior.items() if k in WEIGHT_GROUPS[model]} or None
+    return {k: v for k, v in prior.items() if k in COST_GROUPS[model]} or None
 
 
 @dataclass(frozen=True)

@@ -54,7 +54,7 @@ _HORIZONTAL = {"quadrotor": (0, 1), "rover": (0, 1)}
 _VELOCITY = {"quadrotor": (6, 7, 8), "rover": (3, 4, 5)}
 # Named groups of cost components (indices into y = [x, u]) for the weight and reference
 # priors of ``make_mpc_actor``.
-WEIGHT_GROUPS = {
+COST_GROUPS = {
     "quadrotor": {
         "position_xy": (0, 1),
         "position_z": (2,),
@@ -205,7 +205,7 @@ def make_mpc_actor(
     part moved the absolute position references by centimetres, and the untrained landing
     drone's deterministic landing rate fell from 59 % (constant outputs) to 5-25 %.
 
-    ``weight_prior``: {group: s} for named groups of ``WEIGHT_GROUPS[model]`` (e.g.
+    ``weight_prior``: {group: s} for named groups of ``COST_GROUPS[model]`` (e.g.
     ``{"position_xy": 0.85, "velocity_xy": 0.65}``), applied after the two priors above to
     the stage and terminal weights of those components. ``reference_prior``: the same for
     the references' sigmoid values (s = 0.5 is the middle of a reference's range; with
@@ -238,7 +238,7 @@ def make_mpc_actor(
         )
     settings = SolverSettings() if iterations is None else SolverSettings(iterations=iterations)
     priors = {"weight_prior": weight_prior or {}, "reference_prior": reference_prior or {}}
-    groups = WEIGHT_GROUPS[model]
+    groups = COST_GROUPS[model]
     for label, prior in priors.items():
         unknown = sorted(set(prior) - set(groups))
         if unknown:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from marlmpc.envs import make
-from marlmpc.envs.landing_scripted import scripted_actions
+from marlmpc.envs.landing.scripted import scripted_actions
 from marlmpc.eval.episodes import Controller, constant_controller, episode_runner
 from marlmpc.eval.evaluate import outcome_table, run_episodes
 from marlmpc.eval.outcomes import (

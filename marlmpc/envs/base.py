@@ -48,6 +48,9 @@ class AgentSpec:
         action_high: physical value that action +1 maps to (tuple, act_dim).
         mpc_model: name of the MPC model that fits this agent ("quadrotor" or "rover").
         mpc_state_dim: length of ``env.mpc_state(state)[agent]``.
+        log_std_init: (act_dim,) published initial log-std of the agent's Gaussian policy.
+        mpc_cost: name of the agent's published MPC cost parameterization
+            (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``); None: ``mpc_model``'s.
     """
 
     obs_dim: int
@@ -56,6 +59,8 @@ class AgentSpec:
     action_high: tuple[float, ...]
     mpc_model: str
     mpc_state_dim: int
+    log_std_init: tuple[float, ...] = (-0.5,)
+    mpc_cost: str | None = None
 
 
 class MultiAgentEnv(Protocol):

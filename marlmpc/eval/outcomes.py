@@ -21,7 +21,7 @@ _PE_CAUSES = {
     "pursuer_collisions": ("pursuer_collision", "pursuer_collision_reward"),
     "boundary": ("boundary", "boundary_reward"),
 }
-# Columns of the landing env's critic state (marlmpc.envs.landing_obs).
+# Columns of the landing env's critic state (marlmpc.envs.landing.observations).
 _LANDING_DXY = slice(19, 21)
 _LANDING_D = 22
 

@@ -44,6 +44,10 @@ class PPOConfig:
     """Standardize each agent's advantages over its valid rollout samples (as skrl does)."""
     normalize_values: bool = True
     """Critic predicts returns standardized by running statistics (skrl's value scaler)."""
+    normalize_inputs: bool = True
+    """Standardize actor observations and the critic's state by running mean/std, clipped to
+    +-5 (skrl's RunningStandardScaler, as in the authors' runs); the statistics are saved in
+    checkpoints and frozen in evaluation."""
 
 
 @dataclass(frozen=True)
@@ -54,40 +58,24 @@ class ActorConfig:
     """'mlp' (MA-AC-MLP) or 'mpc' (MA-AC-MPC: MLP -> MPC cost parameters -> MPC)."""
     hidden: tuple[int, ...] = (256, 256)
     """Hidden layer widths of the actor's MLP (ReLU)."""
-    log_std_init: float = -0.5
-    """Initial learned state-independent log-std of the Gaussian."""
+    log_std_init: float | tuple[float, ...] | None = None
+    """Initial learned state-independent log-std of the Gaussian: one value for every action,
+    one per action, or None for the env's published per-agent values (``AgentSpec``)."""
     mpc_horizon: int = 2
     """MPC prediction horizon N."""
     mpc_dt: float = 0.02
     """MPC discretization step in s."""
-    weight_log10_range: tuple[float, float] = (-2.0, 2.0)
-    """(lo, hi): MPC diagonal weights are 10^(lo + s (hi - lo)), s the network's sigmoid."""
-    position_offset: float = 0.25
-    """Half-width in m of the position references' box: around the current position
-    (mpc_position_reference 'relative') or around the MPC state frame's origin ('absolute')."""
     drone_mass: float = 0.0406
     """Mass of the quadrotor MPC model in kg (the nominal mass; never randomized)."""
     mpc_iterations: int | None = None
     """Interior-point iterations of the MPC solver (None: the solver's default)."""
-    mpc_velocity_prior: float | None = 0.9
-    """Untrained MPC actor: weights on velocity states at this fraction of the log range and
-    on controls at 1 - it (a velocity-damping initial policy); None: all outputs at 0.5."""
-    mpc_position_reference: Literal["relative", "absolute"] = "relative"
-    """'relative': position references are the current position plus a bounded offset;
-    'absolute': they lie in a box around the origin of the env's MPC state frame (landing:
-    the pad for the drone), so the untrained actor heads for that origin."""
-    mpc_position_prior: float | None = None
-    """Untrained MPC actor: weights on horizontal positions at this fraction of the log range
-    (None: 0.5)."""
-    mpc_weight_prior: dict[str, float] | None = None
-    """Untrained MPC actor: {group: fraction of the log range} for named weight groups of
-    the agent's MPC model (quadrotor: position_xy, position_z, attitude, velocity_xy,
-    velocity_z, body_rates, controls; rover: position_xy, heading, velocity, controls),
-    applied after the two priors above; groups a model lacks are skipped."""
-    mpc_reference_prior: dict[str, float] | None = None
-    """Untrained MPC actor: {group: sigmoid value} of the references of named groups (0.5:
-    the middle of the reference's range), same group names; groups a model lacks are
-    skipped."""
+    mpc_cost: dict[str, dict[str, Any]] | None = None
+    """Changes to the MPC actors' published cost parameterization
+    (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``): {group: {field: value}} with the fields of
+    ``CostGroup`` (weight_log10, reference, reference_low, reference_high, stages,
+    weight_init, reference_init). Groups: quadrotor position_xy, position_z, attitude,
+    velocity_xy, velocity_z, body_rates, controls; rover position_xy, heading, velocity,
+    controls. A group an agent's model lacks is skipped for that agent."""
 
 
 @dataclass(frozen=True)

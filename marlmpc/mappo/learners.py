@@ -3,6 +3,11 @@
 Agents listed together in ``env.policy_groups`` share one actor and one critic (parameter
 sharing); every other agent has its own. The critic of a group sees the env's global
 state followed by a one-hot of the agent's index inside its group.
+
+With ``normalize_inputs`` each group's parameters also hold running statistics of its
+actors' observations (``obs_norm``) and of the global state (``state_norm``); the actor
+network and the critic see standardized inputs (the MPC's initial state stays physical).
+The statistics are not trained by the optimizer: MAPPO merges each rollout into them.
 """
 
 from __future__ import annotations
@@ -11,10 +16,20 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from marlmpc.envs.base import AgentSpec, MultiAgentEnv
 from marlmpc.mappo.config import ActorConfig, CriticConfig
+from marlmpc.mappo.normalization import RunningStats
 from marlmpc.policies import Critic, MLPActor
+
+TRAINABLE = ("actor", "critic")
+"""Keys of a group's parameters that the optimizer trains (the rest are input statistics)."""
+
+
+def trainable(group_params: dict) -> dict:
+    """The optimizer's part of one group's parameters."""
+    return {k: group_params[k] for k in TRAINABLE}
 
 
 def group_name(agents: tuple[str, ...]) -> str:
@@ -24,48 +39,38 @@ def group_name(agents: tuple[str, ...]) -> str:
 
 def make_actor(config: ActorConfig, spec: AgentSpec):
     """The actor of one agent (MLPActor or MPCActor) built from its AgentSpec."""
+    log_std = spec.log_std_init if config.log_std_init is None else config.log_std_init
+    log_std = tuple(float(v) for v in np.broadcast_to(np.asarray(log_std, float), (spec.act_dim,)))
     if config.kind == "mlp":
-        return MLPActor(spec.obs_dim, spec.act_dim, tuple(config.hidden), config.log_std_init)
+        return MLPActor(spec.obs_dim, spec.act_dim, tuple(config.hidden), log_std)
     if config.kind == "mpc":
         from marlmpc.policies.mpc_actor import make_mpc_actor
 
+        _check_cost_groups(config.mpc_cost)
         return make_mpc_actor(
             spec.obs_dim,
-            spec.mpc_model,
+            spec.mpc_cost or spec.mpc_model,
             spec.action_low,
             spec.action_high,
             hidden=tuple(config.hidden),
-            log_std_init=config.log_std_init,
+            log_std_init=log_std,
             horizon=config.mpc_horizon,
             dt=config.mpc_dt,
-            weight_log10_range=tuple(config.weight_log10_range),
-            position_offset=config.position_offset,
             drone_mass=config.drone_mass,
             iterations=config.mpc_iterations,
-            velocity_prior=config.mpc_velocity_prior,
-            position_reference=config.mpc_position_reference,
-            position_prior=config.mpc_position_prior,
-            weight_prior=_model_groups(config.mpc_weight_prior, spec.mpc_model),
-            reference_prior=_model_groups(
-                config.mpc_reference_prior, spec.mpc_model, "mpc_reference_prior"
-            ),
+            cost_overrides=config.mpc_cost,
         )
     raise ValueError(f"actor.kind must be 'mlp' or 'mpc', got {config.kind!r}")
 
 
-def _model_groups(
-    prior: dict[str, float] | None, model: str, field: str = "mpc_weight_prior"
-) -> dict[str, float] | None:
-    """The entries of ``prior`` that name weight groups of ``model``; unknown names raise."""
-    if not prior:
-        return None
+def _check_cost_groups(overrides: dict | None) -> None:
+    """Raise naming any group of ``actor.mpc_cost`` that no MPC model has."""
     from marlmpc.policies.mpc_actor import COST_GROUPS
 
     known = {g for groups in COST_GROUPS.values() for g in groups}
-    unknown = sorted(set(prior) - known)
+    unknown = sorted(set(overrides or {}) - known)
     if unknown:
-        raise ValueError(f"actor.{field}: unknown groups {unknown}; known: {sorted(known)}")
-    return {k: v for k, v in prior.items() if k in COST_GROUPS[model]} or None
+        raise ValueError(f"actor.mpc_cost: unknown groups {unknown}; known: {sorted(known)}")
 
 
 @dataclass(frozen=True)
@@ -76,9 +81,16 @@ class Learners:
     actors: dict
     critics: dict
     state_dim: int
+    normalize_inputs: bool = False
 
     @classmethod
-    def build(cls, env: MultiAgentEnv, actor: ActorConfig, critic: CriticConfig) -> Learners:
+    def build(
+        cls,
+        env: MultiAgentEnv,
+        actor: ActorConfig,
+        critic: CriticConfig,
+        normalize_inputs: bool = False,
+    ) -> Learners:
         groups = tuple(tuple(g) for g in env.policy_groups)
         flat = [a for g in groups for a in g]
         if sorted(flat) != sorted(env.agents) or len(set(flat)) != len(flat):
@@ -92,7 +104,7 @@ class Learners:
                 raise ValueError(f"agents {g} share a policy but have different AgentSpecs")
             actors[group_name(g)] = make_actor(actor, env.specs[g[0]])
             critics[group_name(g)] = Critic(env.state_dim + len(g), tuple(critic.hidden))
-        return cls(groups, actors, critics, env.state_dim)
+        return cls(groups, actors, critics, env.state_dim, normalize_inputs)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -103,7 +115,8 @@ class Learners:
         return [(group_name(g), i, a) for g in self.groups for i, a in enumerate(g)]
 
     def init(self, key: jax.Array) -> dict:
-        """Fresh parameters {group: {"actor": ..., "critic": ...}}."""
+        """Fresh parameters {group: {"actor": ..., "critic": ...}} (plus empty ``obs_norm`` and
+        ``state_norm`` statistics with ``normalize_inputs``)."""
         params = {}
         for name, k in zip(self.names, jax.random.split(key, len(self.groups)), strict=True):
             ka, kc = jax.random.split(k)
@@ -111,7 +124,31 @@ class Learners:
                 "actor": self.actors[name].init(ka),
                 "critic": self.critics[name].init(kc),
             }
+            if self.normalize_inputs:
+                params[name]["obs_norm"] = RunningStats.init((self.actors[name].obs_dim,))
+                params[name]["state_norm"] = RunningStats.init((self.state_dim,))
         return params
+
+    def merge_inputs(self, params: dict, obs: dict, global_state: jax.Array, valid: dict) -> dict:
+        """``params`` with each group's input statistics updated from a rollout.
+
+        Args:
+            obs: {agent: (..., obs_dim)}; global_state: (..., state_dim); valid: {agent:
+                (...)} bool (samples of inactive agents do not count). The global state
+                counts where any agent of the group is valid.
+        """
+        if not self.normalize_inputs:
+            return params
+        out = dict(params)
+        for g, name in zip(self.groups, self.names, strict=True):
+            x = jnp.stack([obs[a] for a in g])
+            mask = jnp.stack([valid[a] for a in g])
+            state_mask = mask.any(axis=0)
+            p = dict(params[name])
+            p["obs_norm"] = p["obs_norm"].merge(x, mask)
+            p["state_norm"] = p["state_norm"].merge(global_state, state_mask)
+            out[name] = p
+        return out
 
     def act(self, params: dict, name: str, obs: dict, mpc_x0: dict, warm: dict) -> dict:
         """Evaluate group ``name``'s actor on all its agents in one batched call.
@@ -121,7 +158,10 @@ class Learners:
         """
         agents = self.groups[self.names.index(name)]
         stack = lambda d: jax.tree.map(lambda *xs: jnp.concatenate(xs), *[d[a] for a in agents])  # noqa: E731
-        out = self.actors[name](params[name]["actor"], stack(obs), stack(mpc_x0), stack(warm))
+        x = stack(obs)
+        if "obs_norm" in params[name]:
+            x = params[name]["obs_norm"].standardize(x)
+        out = self.actors[name](params[name]["actor"], x, stack(mpc_x0), stack(warm))
         b = obs[agents[0]].shape[0]
         result = {}
         for i, a in enumerate(agents):
@@ -136,6 +176,8 @@ class Learners:
     def value(self, params: dict, name: str, index: int, global_state: jax.Array) -> jax.Array:
         """Critic output (W,) of agent ``index`` of group ``name`` on (W, state_dim) states."""
         size = len(self.groups[self.names.index(name)])
+        if "state_norm" in params[name]:
+            global_state = params[name]["state_norm"].standardize(global_state)
         one_hot = jnp.broadcast_to(jax.nn.one_hot(index, size), global_state.shape[:-1] + (size,))
         x = jnp.concatenate([global_state, one_hot.astype(global_state.dtype)], axis=-1)
         return self.critics[name](params[name]["critic"], x)

@@ -18,35 +18,11 @@ from marlmpc.envs import curriculum as cur
 from marlmpc.envs.base import MultiAgentEnv
 from marlmpc.mappo.config import TrainConfig
 from marlmpc.mappo.gae import gae
-from marlmpc.mappo.learners import Learners
+from marlmpc.mappo.learners import Learners, trainable
 from marlmpc.mappo.losses import masked_mean
+from marlmpc.mappo.normalization import RunningStats
 from marlmpc.mappo.rollout import Carry, Transition, rollout, values_of
 from marlmpc.mappo.update import Batch, make_optimizers, update
-
-
-@struct.dataclass
-class RunningStats:
-    """Running mean and variance of a group's returns (the critic's value normalization)."""
-
-    mean: jax.Array
-    var: jax.Array
-    count: jax.Array
-
-    def merge(self, x: jax.Array, mask: jax.Array) -> RunningStats:
-        """Statistics after also seeing the entries of ``x`` where ``mask`` holds."""
-        m = mask.astype(jnp.float32)
-        n = jnp.sum(m)
-        mean_b = jnp.sum(x * m) / jnp.maximum(n, 1.0)
-        var_b = jnp.sum(m * (x - mean_b) ** 2) / jnp.maximum(n, 1.0)
-        total = self.count + n
-        delta = mean_b - self.mean
-        mean = self.mean + delta * n / jnp.maximum(total, 1.0)
-        m2 = self.var * self.count + var_b * n + delta**2 * self.count * n / jnp.maximum(total, 1.0)
-        return RunningStats(mean, m2 / jnp.maximum(total, 1.0), total)
-
-    @property
-    def std(self) -> jax.Array:
-        return jnp.sqrt(jnp.maximum(self.var, 1e-8))
 
 
 @struct.dataclass
@@ -78,7 +54,9 @@ class MAPPO:
             raise ValueError(f"level {config.level} outside the env's levels 1..{env.n_levels}")
         self.env = env
         self.config = config
-        self.learners = Learners.build(env, config.actor, config.critic)
+        self.learners = Learners.build(
+            env, config.actor, config.critic, normalize_inputs=ppo.normalize_inputs
+        )
         total_steps = config.iterations * ppo.epochs * ppo.minibatches
         self.optimizers = make_optimizers(self.learners, ppo, total_steps)
         self.iteration = jax.jit(self._iteration)
@@ -89,7 +67,7 @@ class MAPPO:
             key = jax.random.key(self.config.seed)
         k_params, k_env, key = jax.random.split(key, 3)
         params = self.learners.init(k_params)
-        opt_state = {n: self.optimizers[n].init(params[n]) for n in self.learners.names}
+        opt_state = {n: self.optimizers[n].init(trainable(params[n])) for n in self.learners.names}
         obs, env_state = self.env.reset(k_env)
         env_state = self.env.set_level(env_state, self.config.level)
         w = self.env.n_worlds
@@ -99,9 +77,7 @@ class MAPPO:
             active={a: jnp.ones((w,), bool) for a in self.env.agents},
             warm={a: self.learners.actors[n].cold_start(w) for n, _, a in self.learners.members()},
         )
-        stats = {
-            n: RunningStats(jnp.zeros(()), jnp.ones(()), jnp.zeros(())) for n in self.learners.names
-        }
+        stats = {n: RunningStats.init() for n in self.learners.names}
         state = TrainState(
             params=params,
             opt_state=opt_state,
@@ -156,6 +132,8 @@ class MAPPO:
         params, opt_state, diag = update(
             ts.params, ts.opt_state, batch, k_upd, learners, self.optimizers, ppo
         )
+        # Input statistics change between iterations only (rollout and update share them).
+        params = learners.merge_inputs(params, traj.obs, traj.global_state, traj.valid)
         curriculum, done, success = ts.curriculum, traj.episode_done, traj.success
         curriculum = jax.lax.fori_loop(
             0, done.shape[0], lambda t, c: cur.record_episodes(c, done[t], success[t]), curriculum

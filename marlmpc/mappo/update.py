@@ -14,7 +14,7 @@ import optax
 from flax import struct
 
 from marlmpc.mappo.config import PPOConfig
-from marlmpc.mappo.learners import Learners
+from marlmpc.mappo.learners import Learners, trainable
 from marlmpc.mappo.losses import actor_loss, critic_loss
 from marlmpc.policies import gaussian_entropy, gaussian_log_prob
 
@@ -74,7 +74,8 @@ def joint_loss(
 
 
 def make_optimizers(learners: Learners, cfg: PPOConfig, total_steps: int) -> dict:
-    """One Adam per policy group, with the (optionally linearly decaying) learning rate."""
+    """One Adam per policy group (over its ``trainable`` parameters), with the (optionally
+    linearly decaying) learning rate."""
     if cfg.lr_end is None:
         lr = cfg.lr
     else:
@@ -101,13 +102,15 @@ def update(
     def step(carry, mb: Batch):
         p, o = carry
         (loss, diag), grads = grad_fn(p, mb, learners, cfg)
+        grads = {name: trainable(g) for name, g in grads.items()}
         norm = optax.tree.norm(grads)
         scale = jnp.minimum(1.0, cfg.max_grad_norm / (norm + 1e-12))
         grads = jax.tree.map(lambda g: g * scale, grads)
         new_p, new_o = {}, {}
         for name, opt in optimizers.items():
-            upd, new_o[name] = opt.update(grads[name], o[name], p[name])
-            new_p[name] = optax.apply_updates(p[name], upd)
+            train_p = trainable(p[name])
+            upd, new_o[name] = opt.update(grads[name], o[name], train_p)
+            new_p[name] = {**p[name], **optax.apply_updates(train_p, upd)}
         return (new_p, new_o), {**diag, "loss": loss, "grad_norm": norm}
 
     def epoch(carry, k):

@@ -9,8 +9,8 @@ import pytest
 from marlmpc.dynamics import quadrotor
 from marlmpc.envs import drone_world as dw
 from marlmpc.envs import make
-from marlmpc.envs.landing_config import LEVELS
-from marlmpc.envs.landing_rewards import ALL_TERMS, agent_rewards
+from marlmpc.envs.landing.config import LEVELS
+from marlmpc.envs.landing.rewards import ALL_TERMS, agent_rewards
 from marlmpc.envs.rover import rover_mpc_state, world_velocity
 
 N = 4

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from marlmpc.envs import make
-from marlmpc.envs.landing_scripted import ScriptedLanding, first_episode_outcomes
+from marlmpc.envs.landing.scripted import ScriptedLanding, first_episode_outcomes
 
 
 @pytest.fixture(scope="module")

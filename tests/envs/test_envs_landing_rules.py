@@ -4,15 +4,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from marlmpc.envs.landing_config import LandingConfig
-from marlmpc.envs.landing_events import landing_events
-from marlmpc.envs.landing_obs import (
+from marlmpc.envs.landing.config import LandingConfig
+from marlmpc.envs.landing.events import landing_events
+from marlmpc.envs.landing.observations import (
     LandingFrame,
     drone_observation,
     global_state,
     rover_observation,
 )
-from marlmpc.envs.landing_rewards import ALL_TERMS, agent_rewards, reward_terms
+from marlmpc.envs.landing.rewards import ALL_TERMS, agent_rewards, reward_terms
 
 CFG = LandingConfig(n_worlds=1)
 H = CFG.pad_height

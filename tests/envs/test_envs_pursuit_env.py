@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from marlmpc.envs import make
-from marlmpc.envs import pursuit_evasion as pe
+from marlmpc.envs.pursuit_evasion import env as pe
 
 N = 2
 

@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from marlmpc.envs import pursuer_law as law
+from marlmpc.envs.pursuit_evasion import pursuer_law as law
 
 G = law.PursuerGains(
     nav_constant=3.0, los_gain=2.0, los_speed=1.5, max_tilt=0.2, thrust_min=0.5, thrust_max=1.5

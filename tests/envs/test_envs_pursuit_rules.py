@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from marlmpc.envs.pursuit_evasion_config import PursuitEvasionConfig, paper_levels
-from marlmpc.envs.pursuit_evasion_rules import apply_death_rules, outcome, reward_terms
+from marlmpc.envs.pursuit_evasion.config import PursuitEvasionConfig, paper_levels
+from marlmpc.envs.pursuit_evasion.rules import apply_death_rules, outcome, reward_terms
 
 CFG = PursuitEvasionConfig(n_worlds=1)
 SAFE = np.array([[1.0, -0.5, 1.0], [1.0, 0.5, 1.0], [-1.0, -0.5, 1.0], [-1.0, 0.5, 1.0]])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from marlmpc.envs import make
-from marlmpc.envs.pursuit_evasion_config import paper_levels
+from marlmpc.envs.pursuit_evasion.config import paper_levels
 
 N = 1000
 

@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from marlmpc.envs.pursuit_evasion_config import PursuitEvasionConfig
+from marlmpc.envs.pursuit_evasion.config import PursuitEvasionConfig
 
 Array = jax.Array
 N_EVADERS = 2

@@ -28,15 +28,15 @@ from flax import struct
 
 from marlmpc.dynamics.quadrotor import action_bounds
 from marlmpc.envs import drone_world as dw
-from marlmpc.envs import pursuer_law as law
+from marlmpc.envs.pursuit_evasion import pursuer_law as law
 from marlmpc.envs.base import AgentSpec, register
 from marlmpc.envs.curriculum import level_params
-from marlmpc.envs.pursuit_evasion_config import (
+from marlmpc.envs.pursuit_evasion.config import (
     PursuitEvasionConfig,
     PursuitEvasionLevels,
     paper_levels,
 )
-from marlmpc.envs.pursuit_evasion_rules import apply_death_rules, outcome, reward_terms
+from marlmpc.envs.pursuit_evasion.rules import apply_death_rules, outcome, reward_terms
 from marlmpc.envs.randomization import draw_physics
 
 Array = jax.Array

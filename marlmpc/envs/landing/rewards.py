@@ -7,7 +7,7 @@ step (t) and the distances stored from the previous step (t - 1); the corridor g
 sigma_c = sigmoid((r_corr - d_xy^t) / w). Command changes (the smoothness terms) are taken
 between the actions applied at t - 1 and t in normalized units ([-1, 1] over each command's
 range), as the pursuit-evasion env does; Table 3 does not state the units (see
-:class:`~marlmpc.envs.landing_config.LandingRewardConfig` for why not physical ones).
+:class:`~marlmpc.envs.landing.config.LandingRewardConfig` for why not physical ones).
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from marlmpc.envs.landing_config import LandingConfig
-from marlmpc.envs.landing_events import LandingEvents
-from marlmpc.envs.landing_obs import LandingFrame
+from marlmpc.envs.landing.config import LandingConfig
+from marlmpc.envs.landing.events import LandingEvents
+from marlmpc.envs.landing.observations import LandingFrame
 
 Array = jax.Array
 

@@ -20,8 +20,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from marlmpc.envs.landing_config import LandingConfig
-from marlmpc.envs.landing_obs import LandingFrame
+from marlmpc.envs.landing.config import LandingConfig
+from marlmpc.envs.landing.observations import LandingFrame
 
 Array = jax.Array
 

@@ -32,9 +32,9 @@ from marlmpc.dynamics import rover as rover_model
 from marlmpc.envs import drone_world as dw
 from marlmpc.envs.base import AgentSpec, register
 from marlmpc.envs.curriculum import level_params, table_size
-from marlmpc.envs.landing_config import LEVELS, LandingConfig, LandingLevels
-from marlmpc.envs.landing_events import landing_events
-from marlmpc.envs.landing_obs import (
+from marlmpc.envs.landing.config import LEVELS, LandingConfig, LandingLevels
+from marlmpc.envs.landing.events import landing_events
+from marlmpc.envs.landing.observations import (
     DRONE_OBS_DIM,
     ROVER_OBS_DIM,
     STATE_DIM,
@@ -44,7 +44,7 @@ from marlmpc.envs.landing_obs import (
     landing_frame,
     rover_observation,
 )
-from marlmpc.envs.landing_rewards import agent_rewards, reward_terms
+from marlmpc.envs.landing.rewards import agent_rewards, reward_terms
 from marlmpc.envs.randomization import draw_physics
 from marlmpc.envs.rover import RoverState, rover_init, rover_mpc_state, rover_step
 

@@ -1,6 +1,9 @@
-# MA-AC-MLP baseline for the landing task, actor 256x256.
+# MA-AC-MLP baseline for the landing task, actors 256x256 (paper: 1.2e6 steps x 128 worlds);
+# the curriculum advances at a 65 % landing rate per block of 640k world-steps and never
+# goes back, as in the authors' runs.
 env: rover_landing
 total_world_steps: 153600000
-curriculum_regress: 0.3
 actor:
   kind: mlp
+ppo:
+  lr_end: 1.0e-5

@@ -1,7 +1,10 @@
-# MA-AC-MPC evaders vs. the pursuit law (paper: 2M vectorized steps x 128 worlds,
-# lr 3e-4 decaying linearly to 1e-5, curriculum at a 70 % evader win rate).
+# MA-AC-MPC evaders vs. the pursuit law, as the authors' published run: 2M vectorized steps
+# x 128 worlds, lr 3e-4 decaying linearly to 1e-5, curriculum at a 70 % evader win rate per
+# block of 640k world-steps. That run standardized no observations or states (its
+# checkpoint holds only the value scaler).
 env: pursuit_evasion
 actor:
   kind: mpc
 ppo:
   lr_end: 1.0e-5
+  normalize_inputs: false

@@ -7,10 +7,15 @@ needs, so ``marlmpc --help`` and ``marlmpc --version`` stay fast. A subcommand i
 
 from __future__ import annotations
 
+import contextlib
+import importlib.abc
+import io
+import re
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import tyro.conf
 
@@ -19,6 +24,14 @@ from marlmpc import __version__
 _DESCRIPTION = (
     "marlmpc: multi-agent reinforcement learning with differentiable MPC actors (MA-AC-MPC) in JAX."
 )
+
+# Third-party messages that say nothing to a marlmpc user, each matched exactly; every
+# other line, warning and MuJoCo message still shows.
+# mujoco.mjx.warp print()s these on import when the optional NVIDIA warp is not installed.
+_WARP_IMPORT = re.compile(r"^Failed to import (warp|mujoco_warp): .*$")
+# crazyflow attaches its drone model with an empty prefix: a MuJoCo warning (through its
+# C handler: stderr and MUJOCO_LOG.TXT) and a Python UserWarning (from spec.to_xml).
+_EMPTY_PREFIX = "Attaching a spec with an empty prefix"
 
 
 def _commands() -> dict[str, Callable[..., object]]:
@@ -37,10 +50,17 @@ def _commands() -> dict[str, Callable[..., object]]:
 
 
 def _task(fn: Callable[..., object], *args: object):
-    """Run ``fn(*args)``; a missing run, checkpoint or result exits with its message."""
+    """Run ``fn(*args)``; a missing run, checkpoint or result, or an unusable checkpoint,
+    exits with its one-line message."""
     try:
         return fn(*args)
     except FileNotFoundError as e:
+        sys.exit(f"marlmpc: {e}")
+    except ValueError as e:
+        from marlmpc.mappo.checkpoint import CheckpointError
+
+        if not isinstance(e, CheckpointError):
+            raise
         sys.exit(f"marlmpc: {e}")
 
 
@@ -265,12 +285,15 @@ def _train_command() -> Callable[..., None]:
     ) -> None:
         """Train MAPPO: marlmpc train PRESET [--field value ...] | marlmpc train --resume RUN.
 
-        Writes runs/<name>/: config.yaml, metrics.csv, tb/ and checkpoints. Ctrl-C saves a
-        checkpoint; a NaN loss stops the run and keeps the last good one.
+        Writes runs/<name>/: config.yaml, metrics.csv, tb/ and checkpoints (the newest and
+        the previous one). Ctrl-C or SIGTERM finishes the iteration, checkpoints and exits
+        with 130 or 143 (a second signal abandons the iteration); a NaN loss stops the run
+        and keeps the last good checkpoint.
 
         Args:
             config: the preset (configs/<PRESET>.yaml); its fields follow as --ppo.lr etc.
-            resume: continue the run in this directory from its checkpoint.
+            resume: continue the run in this directory from its checkpoint (the previous
+                one, saying so, if the newest is unusable).
             force: overwrite an existing run directory.
             runs: parent folder of run directories.
         """
@@ -285,12 +308,91 @@ def _train_command() -> Callable[..., None]:
     return train
 
 
+class _QuietImport(importlib.abc.MetaPathFinder):
+    """Imports ``mujoco.mjx.warp`` without its warp messages and gives ``mujoco``, once
+    imported, a warning handler without the empty-prefix message (see ``_EMPTY_PREFIX``).
+    Heavy modules load lazily inside commands, so the filter must wait for their import."""
+
+    def find_spec(self, name: str, path: Any, target: Any = None) -> Any:
+        if name not in ("mujoco", "mujoco.mjx.warp"):
+            return None
+        for finder in sys.meta_path:
+            find = None if finder is self else getattr(finder, "find_spec", None)
+            spec = None if find is None else find(name, path, target)
+            if spec is not None and spec.loader is not None:
+                spec.loader = _QuietLoader(spec.loader)
+                return spec
+        return None
+
+
+class _QuietLoader(importlib.abc.Loader):
+    """A module loader whose ``exec_module`` drops ``_WARP_IMPORT`` lines from stdout."""
+
+    def __init__(self, loader: Any):
+        self.loader = loader
+
+    def __getattr__(self, name: str) -> Any:  # resource readers etc. of the real loader
+        return getattr(self.loader, name)
+
+    def create_module(self, spec: Any) -> Any:
+        return self.loader.create_module(spec)
+
+    def exec_module(self, module: Any) -> None:
+        out = io.StringIO()
+        try:
+            with contextlib.redirect_stdout(out):
+                self.loader.exec_module(module)
+        finally:
+            kept = [ln for ln in out.getvalue().splitlines() if not _WARP_IMPORT.match(ln)]
+            if kept:
+                print("\n".join(kept))
+        if module.__name__ == "mujoco":
+            _filter_mujoco_warnings(module)
+
+
+def _filter_mujoco_warnings(mujoco: Any) -> None:
+    """MuJoCo warnings go to stderr as ``MuJoCo warning: ...``, the empty-prefix one not."""
+
+    def warning(message: str) -> None:
+        if not message.startswith(_EMPTY_PREFIX):
+            print(f"MuJoCo warning: {message}", file=sys.stderr)
+
+    mujoco.set_mju_user_warning(warning)
+
+
+def _quiet_third_party() -> None:
+    """Filter the third-party messages above for the rest of the process (idempotent)."""
+    warnings.filterwarnings("ignore", message=re.escape(_EMPTY_PREFIX), category=UserWarning)
+    if not any(isinstance(f, _QuietImport) for f in sys.meta_path):
+        sys.meta_path.insert(0, _QuietImport())
+        if "mujoco" in sys.modules:
+            _filter_mujoco_warnings(sys.modules["mujoco"])
+    if not getattr(warnings.showwarning, "_marlmpc", False):
+        warnings.showwarning = _show_warning
+
+
+_python_show_warning = warnings.showwarning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Checkpoint fallbacks as one ``marlmpc: warning:`` line; other warnings as Python's."""
+    module = sys.modules.get("marlmpc.mappo.checkpoint")
+    if module is not None and issubclass(category, module.CheckpointFallback):
+        print(f"marlmpc: warning: {message}", file=sys.stderr if file is None else file)
+        return
+    _python_show_warning(message, category, filename, lineno, file, line)
+
+
+_show_warning._marlmpc = True  # type: ignore[attr-defined]
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the ``marlmpc`` console script."""
     args = list(sys.argv[1:] if argv is None else argv)
     if args[:1] in (["--version"], ["-V"]):
         print(f"marlmpc {__version__}")
         return
+    _quiet_third_party()
     commands = _commands()
     if not commands or not args or args[:1] in (["-h"], ["--help"]):
         _print_help(commands)

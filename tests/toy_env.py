@@ -184,7 +184,7 @@ def toy_config(kind: str = "mlp", **changes):
         "name": "toy",
         "env": "toy",
         "total_world_steps": 8 * 16 * 4,
-        "curriculum_window": 8,
+        "curriculum_block_world_steps": 64,
         "ppo": {"n_worlds": 8, "rollout_length": 16, "epochs": 2, "minibatches": 2},
         "actor": {"kind": kind, "hidden": [32, 32]},
         "critic": {"hidden": [32, 32]},

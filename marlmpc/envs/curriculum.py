@@ -2,12 +2,15 @@
 
 A level table is any pytree whose leaves have a leading axis of length ``n_levels``
 (row k - 1 holds level k); :func:`level_params` picks one row with a traced level, so
-changing the level never recompiles. The advance rule keeps the outcomes of the last
-``window`` completed episodes in a ring buffer (:class:`CurriculumState`) and moves one level
-up when their success rate reaches ``advance_threshold`` (or down when it falls to
-``regress_threshold``), then starts a fresh window. MAPPO calls :func:`record_episodes` with
-the ``episode_done`` / ``success`` flags of every env step and :func:`update_level` whenever it
-likes (e.g. once per rollout); both are pure and jittable.
+changing the level never recompiles.
+
+The advance rule is the authors' published one: count the episodes that end, and how many
+of them succeed, over a block of world-steps (5000 vectorized steps of 128 worlds =
+640,000 world-steps in their runs); once a block is complete, advance one level if the
+success rate over the block reaches the threshold (or, optionally, go back one if it falls
+to a regress threshold), then reset the counters and start the next block. MAPPO calls
+:func:`record_episodes` with the ``episode_done`` / ``success`` flags of every env step and
+:func:`update_level` once per iteration; both are pure and jittable.
 """
 
 from __future__ import annotations
@@ -38,89 +41,94 @@ def table_size(table: Any) -> int:
 
 @struct.dataclass
 class CurriculumState:
-    """Current level and the outcomes of recently completed episodes.
+    """Current level and the counters of the current block.
 
     Attributes:
         level: () int32, 1-based.
-        outcomes: (window,) float32, 1.0 for a success, in a ring buffer.
-        count: () int32, episodes recorded since the level last changed (may exceed window).
+        episodes: () int32, episodes that ended in the current block.
+        successes: () int32, of which succeeded.
+        steps: () int32, world-steps taken in the current block.
+        last_rate: () float32, success rate of the last completed block (-1 before the
+            first).
     """
 
     level: Array
-    outcomes: Array
-    count: Array
-
-    @property
-    def window(self) -> int:
-        return self.outcomes.shape[0]
+    episodes: Array
+    successes: Array
+    steps: Array
+    last_rate: Array
 
 
-def init_curriculum(level: int = 1, window: int = 100) -> CurriculumState:
-    """Curriculum at ``level`` with an empty window of ``window`` episodes."""
-    if window < 1:
-        raise ValueError(f"window must be at least one episode, got {window}")
+def init_curriculum(level: int = 1) -> CurriculumState:
+    """Curriculum at ``level`` with empty counters."""
     if level < 1:
         raise ValueError(f"levels are 1-based, got {level}")
+    zero = jnp.asarray(0, jnp.int32)
     return CurriculumState(
         level=jnp.asarray(level, jnp.int32),
-        outcomes=jnp.zeros((window,), jnp.float32),
-        count=jnp.asarray(0, jnp.int32),
+        episodes=zero,
+        successes=zero,
+        steps=zero,
+        last_rate=jnp.asarray(-1.0, jnp.float32),
     )
 
 
 def record_episodes(state: CurriculumState, done: Array, success: Array) -> CurriculumState:
-    """Append the outcomes of the episodes that ended this step.
+    """Count one vectorized env step: its world-steps and the episodes that ended in it.
 
     Args:
         done: (n_worlds,) bool, episode ended (``infos["episode_done"]``).
         success: (n_worlds,) bool, it ended in a success (``infos["success"]``).
     """
     done = jnp.asarray(done, bool)
-    n_done = done.sum(dtype=jnp.int32)
-    rank = jnp.cumsum(done, dtype=jnp.int32) - 1  # order of each finished world among this step's
-    # When more episodes end at once than the window holds, keep the last ``window`` of them.
-    keep = done & (rank >= n_done - state.window)
-    index = jnp.where(keep, (state.count + rank) % state.window, state.window)
-    outcomes = state.outcomes.at[index].set(jnp.asarray(success, jnp.float32), mode="drop")
-    return state.replace(outcomes=outcomes, count=state.count + n_done)
+    won = done & jnp.asarray(success, bool)
+    return state.replace(
+        episodes=state.episodes + done.sum(dtype=jnp.int32),
+        successes=state.successes + won.sum(dtype=jnp.int32),
+        steps=state.steps + done.shape[0],
+    )
 
 
 def success_rate(state: CurriculumState) -> Array:
-    """() float32: success rate over the recorded window (0 while it is empty)."""
-    filled = jnp.minimum(state.count, state.window)
-    return jnp.where(filled > 0, state.outcomes.sum() / jnp.maximum(filled, 1), 0.0)
+    """() float32: success rate over the episodes of the current block (0 while none)."""
+    return jnp.where(
+        state.episodes > 0, state.successes / jnp.maximum(state.episodes, 1), 0.0
+    ).astype(jnp.float32)
 
 
 def update_level(
     state: CurriculumState,
     n_levels: int,
     advance_threshold: float,
+    block_world_steps: int,
     regress_threshold: float | None = None,
 ) -> tuple[CurriculumState, Array]:
-    """Move one level up (down) once a full window reaches (falls to) the threshold.
-
-    Only a full window (``count >= window``) decides. A level change empties the window.
+    """At the end of a block, move one level up (down) if its success rate reaches (falls
+    to) the threshold; then reset the counters. Before the block's end nothing changes.
 
     Args:
         n_levels: highest level; the level never leaves [1, n_levels].
         advance_threshold: success rate at which the level advances (e.g. 0.7).
-        regress_threshold: success rate at or below which it regresses; ``None`` never
-            regresses.
+        block_world_steps: world-steps per block (the authors: 640,000).
+        regress_threshold: success rate at or below which it regresses; ``None`` (the
+            published runs) never regresses.
 
     Returns:
         The new state and the () int32 level change (-1, 0 or +1).
     """
-    full = state.count >= state.window
+    end = state.steps >= block_world_steps
     rate = success_rate(state)
-    up = full & (rate >= advance_threshold) & (state.level < n_levels)
+    up = end & (rate >= advance_threshold) & (state.level < n_levels)
     down = jnp.asarray(False)
     if regress_threshold is not None:
-        down = full & (rate <= regress_threshold) & (state.level > 1) & ~up
+        down = end & (rate <= regress_threshold) & (state.level > 1) & ~up
     change = up.astype(jnp.int32) - down.astype(jnp.int32)
-    changed = change != 0
+    zero = jnp.asarray(0, jnp.int32)
     new = state.replace(
         level=state.level + change,
-        outcomes=jnp.where(changed, 0.0, state.outcomes),
-        count=jnp.where(changed, 0, state.count),
+        episodes=jnp.where(end, zero, state.episodes),
+        successes=jnp.where(end, zero, state.successes),
+        steps=jnp.where(end, zero, state.steps),
+        last_rate=jnp.where(end, rate, state.last_rate),
     )
     return new, change

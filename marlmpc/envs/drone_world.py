@@ -175,20 +175,44 @@ class DroneWorld:
         fresh = fresh.replace(states=states)
         return select_worlds(mask, fresh, data)
 
-    def step(self, data: SimData, cmd: Array) -> SimData:
+    def step(
+        self,
+        data: SimData,
+        cmd: Array,
+        key: Array | None = None,
+        force_std: Array | float = 0.0,
+        torque_std: Array | float = 0.0,
+    ) -> SimData:
         """One control step: stage ``cmd`` (N, M, 4) [roll, pitch, yaw rad, thrust N] and run
-        ``n_substeps`` physics steps."""
+        ``n_substeps`` physics steps.
+
+        With ``key``, every physics substep draws a fresh white-noise disturbance force
+        ``force_std * N(0, 1)`` (N, world frame) and torque ``torque_std * N(0, 1)`` (N m)
+        per drone and axis (stds broadcastable to (N, M, 1)), as the authors' pursuit-evasion
+        runs did; without it the persistent ``data.states.force`` / ``torque`` act.
+        """
         check_shape("cmd", cmd, (self.n_worlds, self.n_drones, 4))
         att = data.controls.attitude.replace(staged_cmd=jnp.asarray(cmd, jnp.float32))
         data = data.replace(controls=data.controls.replace(attitude=att))
         pipeline = self._pipeline
+        shape = (self.n_worlds, self.n_drones, 3)
+        f_std = jnp.asarray(force_std, jnp.float32)
+        t_std = jnp.asarray(torque_std, jnp.float32)
 
-        def substep(d: SimData, _: None) -> tuple[SimData, None]:
+        def substep(d: SimData, k: Array | None) -> tuple[SimData, None]:
+            if k is not None:
+                kf, kt = jax.random.split(k)
+                d = set_disturbance(
+                    d,
+                    f_std * jax.random.normal(kf, shape),
+                    t_std * jax.random.normal(kt, shape),
+                )
             for fn in pipeline:
                 d = fn(d)
             return d, None
 
-        data, _ = jax.lax.scan(substep, data, length=self.n_substeps)
+        keys = None if key is None else jax.random.split(key, self.n_substeps)
+        data, _ = jax.lax.scan(substep, data, keys, length=self.n_substeps)
         return data
 
     def _with_params(self, data: SimData, mass: Array, inertia: Array) -> SimData:

@@ -1,7 +1,9 @@
 """Rebuilding a trained run from its directory: config, environment, actors and parameters.
 
 Uses the run layout of ``marlmpc.mappo.run`` (``config.yaml``, ``metrics.csv``,
-``checkpoint.npz`` + ``checkpoint.json``) and its loading functions.
+``checkpoint.npz`` + ``checkpoint.json``, ``checkpoint.prev.npz`` + ``.json``) and its
+loading functions: an unusable newest checkpoint falls back to the previous one (with a
+``CheckpointFallback`` warning naming both files).
 """
 
 from __future__ import annotations
@@ -42,43 +44,50 @@ class LoadedRun:
 
 
 def require_checkpoint(run_dir: Path) -> Path:
-    """The checkpoint file of ``run_dir``; raises FileNotFoundError naming what is missing."""
+    """The checkpoint file of ``run_dir`` (the newest, or the previous one if only it is
+    there); raises FileNotFoundError naming what is missing. Does not read the file."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise FileNotFoundError(f"run directory {run_dir} does not exist")
     if not (run_dir / CONFIG).exists():
         raise FileNotFoundError(f"{run_dir} is not a run directory: it has no {CONFIG}")
     path = run_dir / checkpoint.CHECKPOINT
-    if not path.exists():
+    if not checkpoint.exists(run_dir):
         raise FileNotFoundError(
             f"run directory {run_dir} has no checkpoint ({path} is missing): train it"
             " (marlmpc train) or let it reach its first checkpoint"
         )
-    return path
+    return path if path.exists() else run_dir / checkpoint.PREVIOUS
 
 
 def load_run(run_dir: Path) -> LoadedRun:
     """Config, learners and trained parameters of ``run_dir``.
 
+    The checkpoint is read and verified before the environment is built, so a broken one
+    fails in a second, not after the build.
+
     Raises:
         FileNotFoundError: no such directory, no config.yaml, or no checkpoint (the message
             names the path).
+        checkpoint.CheckpointError: neither checkpoint file is intact, or the checkpoint
+            does not fit the run's config (``CheckpointMismatch``); the message names it.
     """
     from marlmpc.mappo.trainer import MAPPO
 
     run_dir = Path(run_dir)
     require_checkpoint(run_dir)
     config = load_run_config(run_dir)
+    saved = checkpoint.read(run_dir)
     # The template state must have the training shapes (worlds, warm starts) to restore.
     algo = MAPPO(make_env(config), config)
-    state, meta = checkpoint.load(run_dir, algo.init())
+    state = checkpoint.restore(saved, algo.init())
     return LoadedRun(
         run_dir=run_dir,
         config=config,
         learners=algo.learners,
         params=state.params,
         level=int(state.curriculum.level),
-        meta=meta,
+        meta=saved.meta,
     )
 
 

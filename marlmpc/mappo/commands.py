@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
 import sys
 import time
 from pathlib import Path
@@ -66,7 +67,8 @@ class ProgressBar:
 
 
 def train_command(config: TrainConfig, resume: Path | None, force: bool, runs: Path) -> int:
-    """Train ``config`` into ``runs/<name>`` or continue ``resume``; returns the exit code."""
+    """Train ``config`` into ``runs/<name>`` or continue ``resume``; returns the exit code
+    (0 done, 1 diverged or no usable checkpoint, 128 + signal number when stopped by one)."""
     if resume is None and not config.name:
         from marlmpc.mappo.presets import preset_names
 
@@ -75,11 +77,11 @@ def train_command(config: TrainConfig, resume: Path | None, force: bool, runs: P
 
     if resume is not None:
         run_dir = Path(resume)
-        meta = run_dir / checkpoint.META
-        if not meta.exists():
-            sys.exit(f"marlmpc train: cannot resume {run_dir}: no checkpoint ({meta} is missing)")
+        if not checkpoint.exists(run_dir):
+            where = run_dir / checkpoint.CHECKPOINT
+            sys.exit(f"marlmpc train: cannot resume {run_dir}: no checkpoint ({where} is missing)")
         config = run.load_run_config(run_dir)
-        start = json.loads(meta.read_text())["world_steps"]
+        start = _checkpoint_step(run_dir / checkpoint.META)
     else:
         try:
             run_dir = run.prepare_run_dir(config, runs, force=force)
@@ -90,14 +92,24 @@ def train_command(config: TrainConfig, resume: Path | None, force: bool, runs: P
     try:
         with ProgressBar(config, start) as bar:
             result = run.run_training(config, run_dir, resume=resume is not None, progress_fn=bar)
-    except run.TrainingDiverged as err:
+    except (run.TrainingDiverged, checkpoint.CheckpointError) as err:
         print(f"marlmpc train: {err}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"interrupted: checkpoint saved in {run_dir}; continue with --resume {run_dir}")
-        return 130
+    except KeyboardInterrupt as err:
+        how = str(err) if isinstance(err, run.Stopped) else "interrupted"
+        print(f"{how}: checkpoint saved in {run_dir}; continue with --resume {run_dir}")
+        return getattr(err, "exit_code", 128 + signal.SIGINT)
     print(f"finished ({result.stopped}) after {int(result.state.iteration)} iterations: {run_dir}")
     return 0
+
+
+def _checkpoint_step(meta: Path) -> int:
+    """World-steps of the checkpoint's JSON side file, 0 if unreadable (only the progress
+    bar's start; resuming reads and verifies the checkpoint itself)."""
+    try:
+        return int(json.loads(meta.read_text())["world_steps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
 
 
 def plot_training_curve(run_dir: Path) -> Path:
@@ -139,8 +151,14 @@ def quickstart_command(runs: Path, minutes: float) -> int:
     run_dir = run.prepare_run_dir(config, runs, force=True)
     print(f"quickstart: MPC actors (drone + rover) on landing level 1 for {minutes:g} min")
     tic = time.perf_counter()
-    with ProgressBar(dataclasses.replace(config, total_world_steps=_steps_guess(config))) as bar:
-        result = run.run_training(config, run_dir, progress_fn=bar)
+    sized = dataclasses.replace(config, total_world_steps=_steps_guess(config))
+    try:
+        with ProgressBar(sized) as bar:
+            result = run.run_training(config, run_dir, progress_fn=bar)
+    except KeyboardInterrupt as err:
+        how = str(err) if isinstance(err, run.Stopped) else "interrupted"
+        print(f"{how}: the quickstart's checkpoint is in {run_dir}")
+        return getattr(err, "exit_code", 128 + signal.SIGINT)
     print(f"trained {int(result.state.iteration)} iterations in {time.perf_counter() - tic:.0f} s")
     # One 20 s episode is 1000 control steps; every world finishes its first within that.
     scores = evaluate(result.algo, result.state, jax.random.key(config.seed + 1), max_steps=1088)

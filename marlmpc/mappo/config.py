@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
+
+import tyro
 
 
 @dataclass(frozen=True)
@@ -69,8 +71,8 @@ class ActorConfig:
     """Mass of the quadrotor MPC model in kg (the nominal mass; never randomized)."""
     mpc_iterations: int | None = None
     """Interior-point iterations of the MPC solver (None: the solver's default)."""
-    mpc_cost: dict[str, dict[str, Any]] | None = None
-    """Changes to the MPC actors' published cost parameterization
+    mpc_cost: Annotated[dict[str, dict[str, Any]] | None, tyro.conf.Suppress] = None
+    """Set in a preset (YAML), not on the command line. Changes to the MPC actors' published cost parameterization
     (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``): {group: {field: value}} with the fields of
     ``CostGroup`` (weight_log10, reference, reference_low, reference_high, stages,
     weight_init, reference_init). Groups: quadrotor position_xy, position_z, attitude,
@@ -100,10 +102,13 @@ class TrainConfig:
     """Curriculum level to start at (1-based)."""
     curriculum: bool = True
     """Advance the curriculum from the success rate of completed episodes."""
-    curriculum_window: int = 256
-    """Completed episodes whose success rate decides a level change."""
+    curriculum_block_world_steps: int = 640_000
+    """World-steps per curriculum block: the success rate over the episodes that ended in a
+    block decides, once the block is complete (checked at the end of each iteration), then
+    the counters reset (the authors: 5000 vectorized steps of 128 worlds)."""
     curriculum_regress: float | None = None
-    """Success rate at or below which the level goes back one (None: never)."""
+    """Success rate at or below which the level goes back one at a block's end (None: never,
+    as in the published runs)."""
     total_world_steps: int = 256_000_000
     """Training length in world-steps (steps x worlds); paper, pursuit-evasion: 2M x 128."""
     max_minutes: float | None = None

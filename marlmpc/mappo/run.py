@@ -1,18 +1,25 @@
 """Training runs on disk: ``runs/<name>/`` with the resolved config, metrics and checkpoints.
 
 This is the edge around the pure MAPPO core: it writes ``config.yaml``, appends one row
-per iteration to ``metrics.csv`` and TensorBoard (``tb/``), saves checkpoints, resumes,
-stops on NaN losses (keeping the last good checkpoint) and checkpoints on Ctrl-C.
+per iteration to ``metrics.csv`` and TensorBoard (``tb/``), saves checkpoints (the newest
+and the previous one, see ``marlmpc.mappo.checkpoint``), resumes, stops on NaN losses
+(keeping the last good checkpoint) and stops cleanly on SIGINT (Ctrl-C) and SIGTERM (kill,
+``timeout``, the end of a session): the current iteration finishes, is logged and
+checkpointed, then :class:`Stopped` is raised; a second signal abandons the iteration at
+once, still checkpointing the last completed one.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import math
 import shutil
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,8 +37,59 @@ METRICS = "metrics.csv"
 _GUARDED = ("loss", "policy_loss", "value_loss", "entropy")
 
 
+# Signals that stop a run cleanly (checkpointing it); exit status 128 + signal number.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
 class TrainingDiverged(RuntimeError):
     """A loss became NaN or infinite; the last good state was checkpointed."""
+
+
+class Stopped(KeyboardInterrupt):
+    """A stop signal ended the run; the last completed iteration was checkpointed.
+
+    A KeyboardInterrupt, so code that stops on Ctrl-C stops on SIGTERM too.
+
+    Attributes:
+        signum: the signal's number (SIGINT or SIGTERM).
+        exit_code: the conventional exit status 128 + signum (130 SIGINT, 143 SIGTERM).
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum
+
+
+@contextlib.contextmanager
+def stop_requests() -> Iterator[list[int]]:
+    """While open, SIGINT and SIGTERM ask to stop: the first appends its number to the
+    yielded list (the caller stops at its next safe point), a second raises
+    :class:`Stopped` wherever the program is. The previous handlers come back on exit.
+
+    Python runs signal handlers between bytecodes of the main thread, so a signal that
+    arrives during a jitted call is seen when the call returns. Outside the main thread
+    signals cannot be caught: the list stays empty. A signal ignored when the block opens
+    (SIGINT of a background job) stays ignored.
+    """
+    requested: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield requested
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        if requested:
+            raise Stopped(signum)
+        requested.append(signum)
+
+    previous = {
+        s: signal.signal(s, handler) for s in STOP_SIGNALS if signal.getsignal(s) != signal.SIG_IGN
+    }
+    try:
+        yield requested
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, signal.SIG_DFL if h is None else h)
 
 
 @dataclass
@@ -42,7 +100,7 @@ class RunResult:
         algo: the MAPPO instance (env, learners).
         state: the last good TrainState.
         metrics: the last iteration's metrics row.
-        stopped: "done", "time_limit" or "interrupted".
+        stopped: "done" or "time_limit" (a stop signal raises Stopped instead).
     """
 
     algo: MAPPO
@@ -158,6 +216,8 @@ def run_training(
     """Train (or continue) the run in ``run_dir`` (made by ``prepare_run_dir``).
 
     Args:
+        resume: continue from the run's checkpoint (the previous one if the newest is
+            unusable, with a ``checkpoint.CheckpointFallback`` warning naming both).
         env: environment to use instead of ``make_env(config)`` (tests use toy envs).
         algo: an already compiled MAPPO to reuse; its config may differ from ``config``
             only in fields that do not enter the iteration (name, seed, bookkeeping).
@@ -166,56 +226,78 @@ def run_training(
 
     Raises:
         TrainingDiverged: a loss became NaN; the last good state is in the checkpoint.
-        KeyboardInterrupt: re-raised after checkpointing the last completed iteration.
+        Stopped: SIGINT or SIGTERM arrived (see the module docstring); the last completed
+            iteration is in the checkpoint.
+        KeyboardInterrupt: raised elsewhere (e.g. by ``progress_fn``); re-raised after
+            checkpointing the last completed iteration.
+        checkpoint.CheckpointError: resuming found no usable checkpoint, or one that does
+            not fit the config (``CheckpointMismatch``).
     """
     run_dir = Path(run_dir)
+    # Read (and verify) the checkpoint first: a broken one fails before the compilation.
+    saved = checkpoint.read(run_dir) if resume else None
     if algo is None:
         algo = MAPPO(make_env(config) if env is None else env, config)
     elif _core(algo.config) != _core(config):
         raise ValueError("algo was built from a config that differs in training settings")
     state = algo.init(jax.random.key(config.seed))
-    if resume:
-        state = algo.place(checkpoint.load(run_dir, state)[0])
+    saved_iteration = None  # iteration held by checkpoint.npz, so none is written twice
+    if saved is not None:
+        state = algo.place(checkpoint.restore(saved, state))
+        if saved.path.name == checkpoint.CHECKPOINT:
+            saved_iteration = int(state.iteration)
+
+    def save(ts: TrainState) -> None:
+        nonlocal saved_iteration
+        if int(ts.iteration) != saved_iteration:
+            _save(run_dir, algo, ts)
+            saved_iteration = int(ts.iteration)
+
     log = MetricsLog(run_dir, keep_until=int(state.iteration) if resume else None)
     per_it = config.world_steps_per_iteration
     last = min(config.iterations, max_iterations or config.iterations)
     start, row, stopped = time.perf_counter(), {}, "done"
-    try:
-        while int(state.iteration) < last:
-            tic = time.perf_counter()
-            new_state, metrics = algo.iteration(state)
-            metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
-            seconds = time.perf_counter() - tic
-            bad = [k for k in _GUARDED if k in metrics and not math.isfinite(metrics[k])]
-            if bad:
-                _save(run_dir, algo, state)
-                raise TrainingDiverged(
-                    f"{', '.join(bad)} became NaN/inf in iteration {int(state.iteration) + 1};"
-                    f" stopped and kept the last good checkpoint (iteration"
-                    f" {int(state.iteration)}) in {run_dir}"
-                )
-            state = new_state
-            it = int(state.iteration)
-            row = {
-                "iteration": it,
-                "world_steps": it * per_it,
-                "iteration_s": seconds,
-                "world_steps_per_s": per_it / seconds,
-                **metrics,
-            }
-            log.write(row)
-            if progress_fn is not None:
-                progress_fn(it * per_it, row)
-            if it % config.checkpoint_every == 0:
-                _save(run_dir, algo, state)
-            minutes = (time.perf_counter() - start) / 60
-            if config.max_minutes is not None and minutes >= config.max_minutes:
-                stopped = "time_limit"
-                break
-        _save(run_dir, algo, state)
-    except KeyboardInterrupt:
-        _save(run_dir, algo, state)
-        raise
-    finally:
-        log.close()
+    with stop_requests() as stop:
+        try:
+            while int(state.iteration) < last:
+                tic = time.perf_counter()
+                new_state, metrics = algo.iteration(state)
+                metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
+                seconds = time.perf_counter() - tic
+                bad = [k for k in _GUARDED if k in metrics and not math.isfinite(metrics[k])]
+                if bad:
+                    save(state)
+                    raise TrainingDiverged(
+                        f"{', '.join(bad)} became NaN/inf in iteration"
+                        f" {int(state.iteration) + 1}; stopped and kept the last good"
+                        f" checkpoint (iteration {int(state.iteration)}) in {run_dir}"
+                    )
+                state = new_state
+                it = int(state.iteration)
+                row = {
+                    "iteration": it,
+                    "world_steps": it * per_it,
+                    "iteration_s": seconds,
+                    "world_steps_per_s": per_it / seconds,
+                    **metrics,
+                }
+                log.write(row)
+                if progress_fn is not None:
+                    progress_fn(it * per_it, row)
+                if it % config.checkpoint_every == 0:
+                    save(state)
+                if stop:
+                    break
+                minutes = (time.perf_counter() - start) / 60
+                if config.max_minutes is not None and minutes >= config.max_minutes:
+                    stopped = "time_limit"
+                    break
+            save(state)
+        except KeyboardInterrupt:
+            save(state)
+            raise
+        finally:
+            log.close()
+        if stop:
+            raise Stopped(stop[0])
     return RunResult(algo, state, row, stopped)

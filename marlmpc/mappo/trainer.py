@@ -83,7 +83,7 @@ class MAPPO:
             opt_state=opt_state,
             carry=carry,
             value_stats=stats,
-            curriculum=cur.init_curriculum(self.config.level, self.config.curriculum_window),
+            curriculum=cur.init_curriculum(self.config.level),
             key=key,
             iteration=jnp.zeros((), jnp.int32),
         )
@@ -140,7 +140,15 @@ class MAPPO:
         )
         if cfg.curriculum:
             curriculum, _ = cur.update_level(
-                curriculum, env.n_levels, env.success_threshold, cfg.curriculum_regress
+                curriculum,
+                env.n_levels,
+                env.success_threshold,
+                cfg.curriculum_block_world_steps,
+                cfg.curriculum_regress,
+            )
+        else:  # still report block success rates
+            curriculum, _ = cur.update_level(
+                curriculum, env.n_levels, 2.0, cfg.curriculum_block_world_steps
             )
         env_state = env.set_level(carry.env_state, curriculum.level)
         carry = carry.replace(env_state=env_state)
@@ -189,7 +197,8 @@ class MAPPO:
             "reward_per_step": masked_mean(rewards, valid),
             "level": level,
             "next_level": curriculum.level,
-            "window_success_rate": cur.success_rate(curriculum),
+            "block_success_rate": cur.success_rate(curriculum),
+            "last_block_success_rate": curriculum.last_rate,
             "mpc_nonconverged": 1.0 - masked_mean(conv.astype(jnp.float32), valid),
             **{
                 ("mpc_nonconverged_update" if k == "mpc_nonconverged" else k): v

@@ -15,7 +15,7 @@ from flax import struct
 
 from marlmpc.mappo.config import PPOConfig
 from marlmpc.mappo.learners import Learners, trainable
-from marlmpc.mappo.losses import actor_loss, critic_loss
+from marlmpc.mappo.losses import actor_loss, critic_loss, masked_mean
 from marlmpc.policies import gaussian_entropy, gaussian_log_prob
 
 
@@ -65,7 +65,8 @@ def joint_loss(
             )
             group_total = group_total + l_actor + cfg.value_coef * l_critic
             stats["value_loss"] = l_critic
-            stats["mpc_nonconverged"] = 1.0 - jnp.mean(out.converged.astype(jnp.float32))
+            # Over valid samples only, like the rollout's mpc_nonconverged.
+            stats["mpc_nonconverged"] = masked_mean(1.0 - out.converged.astype(jnp.float32), mask)
             for k, val in stats.items():
                 terms.setdefault(k, []).append(val)
         total = total + group_total / len(group)

@@ -40,17 +40,19 @@ class MLPActor:
         obs_dim: observation length.
         act_dim: action length (normalized to [-1, 1] by the env).
         hidden: hidden layer widths, e.g. (256, 256), (512, 512) or (512, 512, 512).
-        log_std_init: initial value of the learned, state-independent log-std.
+        log_std_init: initial value of the learned, state-independent log-std (one for all
+            actions, or one per action).
     """
 
     obs_dim: int
     act_dim: int
     hidden: tuple[int, ...] = (256, 256)
-    log_std_init: float = -0.5
+    log_std_init: float | tuple[float, ...] = -0.5
 
     def init(self, key: jax.Array) -> dict:
         net = mlp_init(key, (self.obs_dim, *self.hidden, self.act_dim), out_gain=0.01)
-        return {"net": net, "log_std": jnp.full((self.act_dim,), self.log_std_init, jnp.float32)}
+        log_std = jnp.broadcast_to(jnp.asarray(self.log_std_init, jnp.float32), (self.act_dim,))
+        return {"net": net, "log_std": log_std}
 
     def cold_start(self, batch: int) -> tuple:
         """Warm-start data for ``batch`` fresh episodes: the MLP has none."""

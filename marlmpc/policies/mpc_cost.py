@@ -97,22 +97,22 @@ CostParameterization = dict[str, CostGroup]
 _PI = float(np.pi)
 
 
-def _quadrotor(stages: Stages) -> CostParameterization:
+def _quadrotor(stages: Stages, attitude: tuple[float, float, float]) -> CostParameterization:
     """[px, py, pz (m), roll, pitch, yaw (rad), vx, vy, vz (m/s), rpy rates (rad/s)] then
-    [roll, pitch, yaw (rad), thrust (N)] commands."""
+    [roll, pitch, yaw (rad), thrust (N)] commands; absolute attitude references within
+    +-``attitude``."""
     position = dict(weight_log10=(-1.0, 2.0), reference="relative", stages=stages)
     velocity = dict(weight_log10=(-1.0, 2.0), reference="absolute", stages=stages)
+    offset = dict(reference_low=(-0.25,), reference_high=(0.25,))
     return {
-        "position_xy": CostGroup(
-            (0, 1), reference_low=(-0.25,), reference_high=(0.25,), **position
-        ),
-        "position_z": CostGroup((2,), reference_low=(-0.25,), reference_high=(0.25,), **position),
+        "position_xy": CostGroup((0, 1), **offset, **position),
+        "position_z": CostGroup((2,), **offset, **position),
         "attitude": CostGroup(
             (3, 4, 5),
             weight_log10=(-2.0, 1.0),
             reference="absolute",
-            reference_low=(-_PI, -_PI / 2, -_PI),
-            reference_high=(_PI, _PI / 2, _PI),
+            reference_low=tuple(-a for a in attitude),
+            reference_high=attitude,
             stages=stages,
         ),
         "velocity_xy": CostGroup((6, 7), reference_low=(-5.0,), reference_high=(5.0,), **velocity),
@@ -133,26 +133,27 @@ def _quadrotor(stages: Stages) -> CostParameterization:
 
 def _rover() -> CostParameterization:
     """[x, y (m), theta (rad), vx, vy (m/s, body), omega (rad/s)] then [vx, vy, omega]
-    commands."""
+    commands; one cost for all stages (the authors' X3 actor)."""
+    shared: dict[str, Any] = dict(stages="shared")
     return {
-        "position_xy": CostGroup(
-            (0, 1), (-2.0, 2.0), "relative", reference_low=(-0.25,), reference_high=(0.25,)
-        ),
-        "heading": CostGroup((2,), (-2.0, 2.0), "relative", (-0.5,), (0.5,)),
+        "position_xy": CostGroup((0, 1), (-2.0, 2.0), "relative", (-0.25,), (0.25,), **shared),
+        "heading": CostGroup((2,), (-2.0, 1.0), "absolute", (-_PI,), (_PI,), **shared),
         "velocity": CostGroup(
-            (3, 4, 5), (-2.0, 2.0), "absolute", (-1.0, -1.0, -5.0), (1.0, 1.0, 5.0)
+            (3, 4, 5), (-2.0, 1.0), "absolute", (-1.0, -1.0, -5.0), (1.0, 1.0, 5.0), **shared
         ),
-        "controls": CostGroup((6, 7, 8), (-2.0, 2.0), "box"),
+        "controls": CostGroup((6, 7, 8), (-2.0, 1.0), "box", **shared),
     }
 
 
 DEFAULT_COSTS: dict[str, CostParameterization] = {
-    "quadrotor": _quadrotor("stagewise"),
-    "quadrotor_shared": _quadrotor("shared"),
+    "quadrotor": _quadrotor("stagewise", (0.2, 0.2, 0.1)),
+    "quadrotor_shared": _quadrotor("shared", (_PI, _PI / 2, _PI)),
     "rover": _rover(),
 }
-"""Published parameterizations by name: the pursuit-evasion evader ("quadrotor", stage-wise
-over N = 2), the landing drone ("quadrotor_shared": one cost for all stages) and the rover."""
+"""Published parameterizations by name: the pursuit-evasion evader ("quadrotor": stage-wise
+over N = 2, attitude references within the evader's command box, as in the published run),
+the landing drone ("quadrotor_shared": one cost for all stages, attitude references over
+the full range, as the authors' quaternion references) and the rover."""
 
 
 def with_overrides(

@@ -13,7 +13,6 @@ import jax.numpy as jnp
 from flax import struct
 
 from marlmpc.dynamics.quadrotor import DRONE, NOMINAL_MASS_KG
-from marlmpc.envs.drone_world import COLLISION_RADIUS
 
 
 @dataclass(frozen=True)
@@ -32,20 +31,17 @@ class LandingRewardConfig:
         velocity: c_v, on max(|v_d| - v_max^d, 0)^2.
         corridor_velocity: c_xy, on sigma_c |v_d,xy|^2.
         attitude: c_Phi, on roll^2 + pitch^2 (rad^2).
-        thrust_smoothness: c_dT, on the squared change of the normalized thrust action.
-        rpy_smoothness: c_drpy, on the squared change of the normalized [roll, pitch, yaw]
-            actions. Table 3 does not give the units of the smoothness terms; they are
-            normalized ([-1, 1] over each command's range) as in the pursuit-evasion env. In
-            physical units (rad, N) yaw's +-pi range dominated: hovering with sampling noise
-            std 0.61 (log_std -0.5) cost about 36 per step in yaw alone, so policies learned
-            to crash early (-50 once) instead of flying.
+        thrust_smoothness: c_dT, on the squared change of the thrust command (N^2).
+        rpy_smoothness: c_drpy, on the squared change of the [roll, pitch, yaw] command
+            (rad^2). Table 3 gives no units; the authors' runs charge physical commands,
+            which over their action box costs about 0.11 per step at the initial noise.
         rover_stillness: c_still, on sigma_c v_r^2 (rover body speed).
         rover_yaw_rate: c_omega, on sigma_c omega_r^2.
         rover_lateral: c_lat, on v_y,r^2 + max(-v_x,r, 0)^2.
-        rover_vx_smoothness: c_dvx, on the squared change of the normalized vx action.
-        rover_vy_smoothness: c_dvy, on the squared change of the normalized vy action.
-        rover_omega_smoothness: c_domega, on the squared change of the normalized omega
-            action (x 5 rad/s).
+        rover_vx_smoothness: c_dvx, on the squared change of the vx command (m^2/s^2).
+        rover_vy_smoothness: c_dvy, on the squared change of the vy command (m^2/s^2).
+        rover_omega_smoothness: c_domega, on the squared change of the omega command
+            (rad^2/s^2).
         rover_boundary: c_rb, per step with the rover at the arena edge.
         v_max: descent speed above which the descent penalty starts, m/s.
         v_max_drone: drone speed above which the velocity penalty starts, m/s.
@@ -85,39 +81,45 @@ class LandingRewardConfig:
 class LandingConfig:
     """Keyword overrides of ``make("rover_landing", ...)``.
 
-    Frames: world z up, floor at z = 0. The pad is a disc of radius ``pad_radius`` at height
-    ``pad_height`` (h_r) centred above the rover's (x, y); it moves with the rover. The rover
-    body below it counts as part of the pad for contacts.
+    Defaults are the paper's Tables 3 and 4 and, where it is silent, the authors' published
+    run (action box, success tolerances, arena, rover spawn and disturbances; see
+    ``docs/fidelity.md``).
+
+    Frames: world z up, floor at z = 0. The pad is a disc of radius ``pad_radius`` whose
+    surface is at height ``pad_height`` (h_r), centred above the rover's (x, y); it moves
+    with the rover.
 
     Attributes:
         n_worlds: parallel worlds.
         level: curriculum level the env starts at (1-based, Table 4).
         drone: crazyflow drone model (``cf2x_T350``; ``cf21B_500`` is the brushless Crazyflie).
-        drone_mass: nominal drone mass in kg (the simulator's and the action bounds').
+        drone_mass: nominal drone mass in kg (the simulator's).
         sim_freq: physics rate in Hz (drone and rover).
         control_freq: agent decision rate in Hz.
-        attitude_freq: rate of crazyflow's inner Mellinger attitude controller in Hz (the
-            Crazyflie firmware's rate; agents command attitude at ``control_freq``). Measured
-            here: at 50 Hz the inner loop limit-cycles by about +-0.1 rad and loses about
-            10 % of lift in forward flight; 500 Hz tracks cleanly.
+        attitude_freq: rate of crazyflow's inner Mellinger attitude controller in Hz.
         episode_seconds: time limit in s; reaching it truncates the episode.
+        drone_tilt_limit: drone roll and pitch command box +-this, rad.
+        drone_yaw_limit: drone yaw command box +-this, rad.
+        drone_thrust_range: drone collective thrust command box, N (the motors' range).
         pad_height: h_r, height of the landing pad surface above the floor, m.
-        pad_radius: radius of the landing pad, m.
-        landing_zone_radius: r_lz, landing only within this horizontal distance of the pad
-            centre, m.
-        contact_height: the drone touches a surface when its centre is at most this far above
-            it (crazyflow's collision-sphere radius), m; used for the floor and the pad.
-        landing_max_rel_xy_speed: largest horizontal drone-minus-pad speed of a landing, m/s.
-        landing_max_descent_speed: largest sink rate max(-z_dot, 0) of a landing, m/s.
-        landing_max_tilt: largest angle between the drone's thrust axis and vertical, rad.
+        pad_radius: radius of the landing pad, m (the authors' square pad has half-width
+            0.127 m).
+        contact_height: the drone touches the pad when its centre is at most this far above
+            the pad surface (or below it), m.
+        crash_height: the drone crashed when its centre is below this height anywhere, m
+            (the authors: half the pad height).
+        landing_max_rel_xy_speed: a landing needs a horizontal drone-minus-pad speed below
+            this, m/s.
+        landing_max_tilt: a landing needs |roll| and |pitch| below this, rad.
         arena_half_size: drone out of bounds when |x| or |y| exceeds it, m.
         arena_max_height: drone out of bounds above this height, m.
         rover_arena_half_size: the rover is held inside |x|, |y| <= this; touching it is the
             "rover at edge" event, m.
-        rover_spawn_half_size: rover spawns uniformly in |x|, |y| <= this, heading uniform, m.
-        randomize: draw mass and inertia from the level's sigmas (off for evaluation).
+        randomize: draw mass, inertia and disturbances from the level's sigmas (off for
+            evaluation).
+        disturbance_theta: mean-reversion rate (1/s) of the Ornstein-Uhlenbeck disturbance
+            force and torque on the drone (levels with sigma_force > 0).
         success_threshold: landing rate at which the curriculum advances (the authors: 0.65).
-        regress_threshold: landing rate at or below which it regresses (the authors: 0.3).
         rewards: reward coefficients (Table 3); a mapping of field overrides is accepted too
             (as from a preset's ``env_kwargs``).
     """
@@ -129,21 +131,22 @@ class LandingConfig:
     sim_freq: int = 500
     control_freq: int = 50
     attitude_freq: int = 500
-    episode_seconds: float = 20.0
-    pad_height: float = 0.15
-    pad_radius: float = 0.15
-    landing_zone_radius: float = 0.07
-    contact_height: float = COLLISION_RADIUS
-    landing_max_rel_xy_speed: float = 0.3
-    landing_max_descent_speed: float = 0.5
-    landing_max_tilt: float = 0.3
-    arena_half_size: float = 6.0
+    episode_seconds: float = 25.0
+    drone_tilt_limit: float = 0.1
+    drone_yaw_limit: float = 0.001
+    drone_thrust_range: tuple[float, float] = (0.076905, 0.72)
+    pad_height: float = 0.216
+    pad_radius: float = 0.127
+    contact_height: float = 0.03
+    crash_height: float = 0.1065
+    landing_max_rel_xy_speed: float = 0.1
+    landing_max_tilt: float = 0.05
+    arena_half_size: float = 7.5
     arena_max_height: float = 3.0
-    rover_arena_half_size: float = 5.0
-    rover_spawn_half_size: float = 0.5
+    rover_arena_half_size: float = 7.5
     randomize: bool = True
+    disturbance_theta: float = 0.5
     success_threshold: float = 0.65
-    regress_threshold: float = 0.3
     rewards: LandingRewardConfig = field(default_factory=LandingRewardConfig)
 
     def __post_init__(self) -> None:
@@ -155,24 +158,27 @@ class LandingConfig:
             "control_freq",
             "episode_seconds",
             "pad_radius",
-            "landing_zone_radius",
             "contact_height",
             "arena_half_size",
             "arena_max_height",
             "rover_arena_half_size",
+            "drone_tilt_limit",
+            "drone_yaw_limit",
         )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if self.landing_zone_radius > self.pad_radius:
+        if float(LEVELS.landing_zone_radius.max()) > self.pad_radius:
             raise ValueError(
-                f"landing_zone_radius {self.landing_zone_radius} m exceeds pad_radius"
-                f" {self.pad_radius} m"
+                f"the levels' landing zone radii exceed pad_radius {self.pad_radius} m"
             )
         if not 1 <= self.level <= len(LEVELS.spawn_dxy):
             raise ValueError(f"level must be in 1..{len(LEVELS.spawn_dxy)}, got {self.level}")
         if self.sim_freq % self.control_freq:
             raise ValueError(f"sim_freq {self.sim_freq} is not a multiple of {self.control_freq}")
+        lo, hi = self.drone_thrust_range
+        if not 0 < lo < hi:
+            raise ValueError(f"drone_thrust_range must be 0 < low < high N, got {(lo, hi)}")
 
     @property
     def dt(self) -> float:
@@ -184,29 +190,45 @@ class LandingConfig:
         """Control steps per episode at the time limit."""
         return round(self.episode_seconds * self.control_freq)
 
+    def drone_action_box(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(low, high) physical drone commands [roll, pitch, yaw (rad), thrust (N)] of
+        actions -1 and +1."""
+        a, y = self.drone_tilt_limit, self.drone_yaw_limit
+        lo, hi = self.drone_thrust_range
+        return (-a, -a, -y, lo), (a, a, y, hi)
+
 
 @struct.dataclass
 class LandingLevels:
-    """Table 4 as data: each leaf has one row per level (leading axis n_levels).
+    """Table 4 as data (with the published run's tolerances): one row per level.
 
     Attributes:
-        spawn_dxy: drone spawns at the rover's (x, y) plus a uniform offset in
-            [-spawn_dxy, spawn_dxy] on each axis, m.
+        spawn_dxy: the drone spawns uniformly in |x|, |y| <= spawn_dxy (world frame), m.
         spawn_z_low, spawn_z_high: drone spawn height range above the floor, m.
-        rover_v_max: largest planar speed |[vx, vy]| the rover is allowed, m/s (the
-            commanded body velocity is scaled down onto it; the yaw rate is not limited).
-        rover_stationary: the rover ignores its commands and stays where it spawned.
+        rover_spawn_xy: the rover spawns uniformly in |x|, |y| <= this, heading uniform, m.
+        rover_v_max: the rover starts with body velocities vx, vy uniform in +-v_max (m/s)
+            and yaw rate in +-5 v_max (rad/s); 0 = at rest ("stationary"). Its commands are
+            never limited by the level.
+        landing_zone_radius: r_lz, a landing must touch down within this horizontal
+            distance of the pad centre, m.
+        landing_max_descent_speed: a landing needs a sink rate below this, m/s.
         sigma_mass: std of the drone mass draw, kg.
         sigma_inertia: std of each diagonal inertia entry, kg m^2.
+        sigma_force: stationary std of each Ornstein-Uhlenbeck disturbance force, N.
+        sigma_torque: stationary std of each disturbance torque, N m.
     """
 
     spawn_dxy: jnp.ndarray
     spawn_z_low: jnp.ndarray
     spawn_z_high: jnp.ndarray
+    rover_spawn_xy: jnp.ndarray
     rover_v_max: jnp.ndarray
-    rover_stationary: jnp.ndarray
+    landing_zone_radius: jnp.ndarray
+    landing_max_descent_speed: jnp.ndarray
     sigma_mass: jnp.ndarray
     sigma_inertia: jnp.ndarray
+    sigma_force: jnp.ndarray
+    sigma_torque: jnp.ndarray
 
 
 def _levels() -> LandingLevels:
@@ -215,10 +237,14 @@ def _levels() -> LandingLevels:
         spawn_dxy=jnp.asarray([0.5, 1.0, 1.5, 2.5, 3.5, 4.5], f),
         spawn_z_low=jnp.asarray([0.5, 0.5, 0.5, 0.5, 0.5, 0.5], f),
         spawn_z_high=jnp.asarray([1.0, 1.5, 1.5, 1.5, 1.5, 2.0], f),
+        rover_spawn_xy=jnp.asarray([0.3, 0.5, 0.5, 0.7, 1.0, 2.0], f),
         rover_v_max=jnp.asarray([0.0, 0.3, 0.6, 0.9, 0.9, 1.0], f),
-        rover_stationary=jnp.asarray([True, False, False, False, False, False]),
-        sigma_mass=jnp.asarray([0.0, 0.0, 0.0, 2.0, 2.0, 2.0], f) * 1e-3,
+        landing_zone_radius=jnp.asarray([0.10, 0.09, 0.08, 0.07, 0.06, 0.05], f),
+        landing_max_descent_speed=jnp.asarray([0.08, 0.08, 0.08, 0.08, 0.05, 0.05], f),
+        sigma_mass=jnp.asarray([0.0, 0.0, 0.0, 2.0, 2.0, 5.0], f) * 1e-3,
         sigma_inertia=jnp.asarray([0.0, 0.0, 0.0, 1.0, 1.0, 1.0], f) * 1e-6,
+        sigma_force=jnp.asarray([0.0, 0.0, 0.0, 5.0, 5.0, 5.0], f) * 1e-3,
+        sigma_torque=jnp.asarray([0.0, 0.0, 0.0, 50.0, 50.0, 50.0], f) * 1e-6,
     )
 
 

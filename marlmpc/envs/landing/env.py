@@ -6,11 +6,12 @@ Two heterogeneous agents with separate policies: ``drone`` (a Crazyflie in crazy
 must touch down on the pad the rover carries; the episode ends on a landing, a crash, the
 drone leaving the arena, or the time limit. Implements :mod:`marlmpc.envs.base`.
 
-Actions in [-1, 1]: drone [roll, pitch, yaw, thrust] mapped linearly onto
-``marlmpc.dynamics.quadrotor.action_bounds(drone_mass)``; rover [vx, vy, omega] times
-(1 m/s, 1 m/s, 5 rad/s), then limited by the level (planar speed scaled down to v_max, or
-zero on a stationary level). Observations, events and rewards: :mod:`landing_obs`,
-:mod:`landing_events`, :mod:`landing_rewards`; settings: :mod:`landing_config`.
+Actions in [-1, 1]: drone [roll, pitch, yaw, thrust] mapped linearly onto the drone action
+box (``LandingConfig.drone_action_box``: +-0.1, +-0.1, +-0.001 rad, 0.077-0.72 N); rover
+[vx, vy, omega] times (1 m/s, 1 m/s, 5 rad/s) at every level (the level only sets the
+rover's spawn box and initial velocity). From level 4 an Ornstein-Uhlenbeck disturbance
+force and torque act on the drone. Observations, events and rewards: ``observations``,
+``events``, ``rewards``; settings: ``config``.
 
 ``infos`` adds to the contract ``events`` {landed, crashed, out_of_bounds, rover_at_edge,
 pad_contact}: (n,) bool of the step, before the reset. Both agents stay active (``alive``)
@@ -27,8 +28,8 @@ import numpy as np
 from crazyflow.sim.data import SimData
 from flax import struct
 
-from marlmpc.dynamics import quadrotor
 from marlmpc.dynamics import rover as rover_model
+from marlmpc.dynamics.mecanum import inverse_kinematics
 from marlmpc.envs import drone_world as dw
 from marlmpc.envs.base import AgentSpec, register
 from marlmpc.envs.curriculum import level_params, table_size
@@ -60,8 +61,7 @@ class LandingState:
         sim: crazyflow SimData of the n worlds x 1 drone.
         rover: rover state.
         drone_cmd: (n, 4) last drone command [roll, pitch, yaw (rad), thrust (N)].
-        rover_cmd: (n, 3) last rover command [vx, vy (m/s), omega (rad/s)], before the level
-            limit.
+        rover_cmd: (n, 3) last rover command [vx, vy (m/s), omega (rad/s)].
         d_xy: (n,) horizontal drone-pad distance after the last step, m.
         d_z: (n,) |z_d - h_r| after the last step, m.
         t: (n,) int32 steps taken in the current episode.
@@ -80,13 +80,10 @@ class LandingState:
     level: Array
 
 
-def limit_rover_command(cmd: Array, row: LandingLevels) -> Array:
-    """Apply one level's limit to rover commands (n, 3): zero when stationary, else the
-    planar part scaled down to |[vx, vy]| <= v_max."""
-    speed = jnp.linalg.norm(cmd[:, :2], axis=-1, keepdims=True)
-    scale = jnp.minimum(1.0, row.rover_v_max / jnp.maximum(speed, 1e-9))
-    limited = jnp.concatenate([cmd[:, :2] * scale, cmd[:, 2:]], axis=-1)
-    return jnp.where(row.rover_stationary, 0.0, limited)
+DRONE_LOG_STD = (-0.5, -0.5, -1.0, -1.3)
+"""Published initial log-std of the drone's [roll, pitch, yaw, thrust] actions."""
+ROVER_LOG_STD = (-0.6, -0.6, -0.6)
+"""Published initial log-std of the rover's [vx, vy, omega] actions."""
 
 
 @register("rover_landing")
@@ -112,7 +109,7 @@ class LandingEnv:
             attitude_freq=cfg.attitude_freq,
             nominal_mass=cfg.drone_mass,
         )
-        low, high = quadrotor.action_bounds(cfg.drone_mass)
+        low, high = cfg.drone_action_box()
         r_low, r_high = rover_model.action_bounds()
         self.drone_low = jnp.asarray(low, jnp.float32)
         self.drone_high = jnp.asarray(high, jnp.float32)
@@ -120,10 +117,24 @@ class LandingEnv:
         self.hover_cmd = jnp.asarray([0.0, 0.0, 0.0, cfg.drone_mass * dw.GRAVITY], jnp.float32)
         self.specs = {
             "drone": AgentSpec(
-                DRONE_OBS_DIM, 4, tuple(map(float, low)), tuple(map(float, high)), "quadrotor", 12
+                DRONE_OBS_DIM,
+                4,
+                tuple(map(float, low)),
+                tuple(map(float, high)),
+                "quadrotor",
+                12,
+                log_std_init=DRONE_LOG_STD,
+                mpc_cost="quadrotor_shared",
             ),
             "rover": AgentSpec(
-                ROVER_OBS_DIM, 3, tuple(map(float, r_low)), tuple(map(float, r_high)), "rover", 6
+                ROVER_OBS_DIM,
+                3,
+                tuple(map(float, r_low)),
+                tuple(map(float, r_high)),
+                "rover",
+                6,
+                log_std_init=ROVER_LOG_STD,
+                mpc_cost="rover",
             ),
         }
 
@@ -150,31 +161,33 @@ class LandingEnv:
     ) -> tuple[dict[str, Array], LandingState, dict[str, Array], dict[str, Array], dict]:
         self._check_actions(actions)
         cfg = self.cfg
+        k_spawn, k_dist = jax.random.split(key)
         drone_cmd = self.drone_command(actions["drone"])
         rover_cmd = jnp.clip(actions["rover"], -1.0, 1.0) * self.rover_high
         row = level_params(self.levels, state.level)
-        sim = self.world.step(state.sim, drone_cmd[:, None, :])
-        rover = rover_step(
-            state.rover, limit_rover_command(rover_cmd, row), cfg.dt, self.world.n_substeps
-        )
+        sim = self._disturb(k_dist, state.sim, row)
+        sim = self.world.step(sim, drone_cmd[:, None, :])
+        rover = rover_step(state.rover, rover_cmd, cfg.dt, self.world.n_substeps)
         edge = cfg.rover_arena_half_size
         held = jnp.clip(rover.pos, -edge, edge)
         at_edge = jnp.any(jnp.abs(held) >= edge, axis=-1)
         rover = rover.replace(pos=held)
 
         frame = landing_frame(sim, rover, cfg.pad_height)
-        events = landing_events(frame, at_edge, cfg)
-        # Smoothness is charged on normalized actions, as in pursuit-evasion.
+        events = landing_events(
+            frame, at_edge, cfg, row.landing_zone_radius, row.landing_max_descent_speed
+        )
         terms = reward_terms(
             frame,
             state.d_xy,
             state.d_z,
             events,
-            self.drone_action(drone_cmd),
-            self.drone_action(state.drone_cmd),
-            rover_cmd / self.rover_high,
-            state.rover_cmd / self.rover_high,
+            drone_cmd,
+            state.drone_cmd,
+            rover_cmd,
+            state.rover_cmd,
             cfg,
+            row.landing_zone_radius,
         )
         r_drone, r_rover = agent_rewards(terms)
         t = state.t + 1
@@ -191,7 +204,7 @@ class LandingEnv:
             t=t,
             episode_return=state.episode_return + jnp.stack([r_drone, r_rover], axis=-1),
         )
-        nxt = self._spawn(key, state.level, after.sim, done, keep=after)
+        nxt = self._spawn(k_spawn, state.level, after.sim, done, keep=after)
         alive = ~terminated
         infos = {
             "episode_done": done,
@@ -271,6 +284,28 @@ class LandingEnv:
                 got = tuple(jnp.shape(actions[agent]))
                 raise ValueError(f"actions[{agent!r}] has shape {got}, expected {want}")
 
+    def _disturb(self, key: Array, sim: SimData, row: LandingLevels) -> SimData:
+        """One control step of the Ornstein-Uhlenbeck disturbance on the drone:
+        F <- F - theta F dt + sigma sqrt(2 theta dt) N(0, 1) (sigma the stationary std of
+        the level), likewise the torque; zero at levels without disturbance."""
+        cfg = self.cfg
+        on = 1.0 if cfg.randomize else 0.0
+        theta, dt = cfg.disturbance_theta, cfg.dt
+        kf, kt = jax.random.split(key)
+        scale = np.sqrt(2.0 * theta * dt)
+        force, torque = sim.states.force, sim.states.torque
+        force = (
+            force
+            - theta * force * dt
+            + on * row.sigma_force * scale * jax.random.normal(kf, force.shape)
+        )
+        torque = (
+            torque
+            - theta * torque * dt
+            + on * row.sigma_torque * scale * (jax.random.normal(kt, torque.shape))
+        )
+        return dw.set_disturbance(sim, force, torque)
+
     def _spawn(
         self,
         key: Array,
@@ -281,20 +316,23 @@ class LandingEnv:
     ) -> LandingState:
         """New episodes at ``level`` in the worlds where ``mask`` (n,); others from ``keep``.
 
-        Rover uniform in |x|, |y| <= rover_spawn_half_size with a uniform heading; drone at
-        the rover's (x, y) plus a uniform offset in +-spawn_dxy per axis, at a uniform height
-        in [spawn_z_low, spawn_z_high], level and at rest with rotors at hover rpm; mass and
+        Rover uniform in |x|, |y| <= rover_spawn_xy with a uniform heading and body velocity
+        vx, vy uniform in +-v_max, omega in +-5 v_max (wheels at the matching speeds);
+        drone uniform in |x|, |y| <= spawn_dxy at a uniform height in [spawn_z_low,
+        spawn_z_high], level and at rest with rotors at hover rpm, no disturbance; mass and
         inertia drawn with the level's sigmas when ``randomize``.
         """
         cfg, n = self.cfg, self.n_worlds
         row = level_params(self.levels, level)
-        k_pos, k_head, k_off, k_z, k_phys = jax.random.split(key, 5)
-        half = cfg.rover_spawn_half_size
-        rover_pos = jax.random.uniform(k_pos, (n, 2), minval=-half, maxval=half)
+        k_pos, k_head, k_off, k_z, k_phys, k_vel = jax.random.split(key, 6)
+        half = row.rover_spawn_xy
+        rover_pos = jax.random.uniform(k_pos, (n, 2), minval=-1.0, maxval=1.0) * half
         heading = jax.random.uniform(k_head, (n,), minval=-jnp.pi, maxval=jnp.pi)
-        offset = jax.random.uniform(k_off, (n, 2), minval=-1.0, maxval=1.0) * row.spawn_dxy
+        unit = jax.random.uniform(k_vel, (n, 3), minval=-1.0, maxval=1.0)
+        rover_vel = unit * row.rover_v_max * jnp.asarray([1.0, 1.0, 5.0])
+        xy = jax.random.uniform(k_off, (n, 2), minval=-1.0, maxval=1.0) * row.spawn_dxy
         z = jax.random.uniform(k_z, (n, 1), minval=row.spawn_z_low, maxval=row.spawn_z_high)
-        drone_pos = jnp.concatenate([rover_pos + offset, z], axis=-1)
+        drone_pos = jnp.concatenate([xy, z], axis=-1)
         on = 1.0 if cfg.randomize else 0.0
         phys = draw_physics(
             k_phys,
@@ -306,11 +344,13 @@ class LandingEnv:
             sigma_inertia=on * row.sigma_inertia,
         )
         sim = self.world.reset(sim, mask, drone_pos[:, None, :], phys.mass, phys.inertia)
+        rover = rover_init(rover_pos, heading)
+        rover = rover.replace(wheel_speeds=inverse_kinematics(rover_vel).astype(jnp.float32))
         fresh = LandingState(
             sim=sim,
-            rover=rover_init(rover_pos, heading),
+            rover=rover,
             drone_cmd=jnp.broadcast_to(self.hover_cmd, (n, 4)),
-            rover_cmd=jnp.zeros((n, 3), jnp.float32),
+            rover_cmd=rover_vel.astype(jnp.float32),
             d_xy=jnp.zeros((n,), jnp.float32),
             d_z=jnp.zeros((n,), jnp.float32),
             t=jnp.zeros((n,), jnp.int32),

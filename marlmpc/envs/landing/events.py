@@ -3,12 +3,12 @@
 - Pad contact: the drone is over the pad (d_xy <= pad_radius) and its centre is at most
   ``contact_height`` above the pad surface (or below it: the rover body under the pad is
   solid too).
-- Landing: pad contact from above (centre not below the pad surface) with d_xy <= r_lz,
-  horizontal speed relative to the pad at most
-  ``landing_max_rel_xy_speed``, sink rate at most ``landing_max_descent_speed`` and a tilt
-  of at most ``landing_max_tilt``.
-- Crash: pad contact that is not a landing, or the drone's centre within ``contact_height``
-  of the floor anywhere off the pad.
+- Landing (the authors' published criteria): pad contact with the centre not below the pad
+  surface, d_xy below the level's landing-zone radius, horizontal speed relative to the pad
+  below ``landing_max_rel_xy_speed``, not rising and sinking slower than the level's
+  ``landing_max_descent_speed``, |roll| and |pitch| below ``landing_max_tilt``.
+- Crash: pad contact that is not a landing, or the drone's centre below ``crash_height``
+  anywhere.
 - Out of bounds: the drone leaves |x|, |y| <= arena_half_size or rises above
   arena_max_height (checked only when neither of the above happened).
 - Rover at edge: the rover touches |x|, |y| = rover_arena_half_size (it is held there).
@@ -42,23 +42,31 @@ class LandingEvents:
         return self.landed | self.crashed | self.out_of_bounds
 
 
-def landing_events(f: LandingFrame, rover_at_edge: Array, cfg: LandingConfig) -> LandingEvents:
-    """Decide the events of ``f`` (see the module docstring); ``rover_at_edge`` (n,) bool."""
+def landing_events(
+    f: LandingFrame,
+    rover_at_edge: Array,
+    cfg: LandingConfig,
+    zone_radius: Array | float,
+    max_descent_speed: Array | float,
+) -> LandingEvents:
+    """Decide the events of ``f`` (see the module docstring); ``rover_at_edge`` (n,) bool;
+    ``zone_radius`` (m) and ``max_descent_speed`` (m/s) of the current level."""
     d_xy = f.d_xy
     z = f.drone_pos[:, 2]
     over_pad = d_xy <= cfg.pad_radius
     pad_contact = over_pad & (z - cfg.pad_height <= cfg.contact_height)
     rel = f.rel_vel
+    tilt = jnp.max(jnp.abs(f.drone_rpy[:, :2]), axis=-1)
     gentle = (
         (z >= cfg.pad_height)
-        & (d_xy <= cfg.landing_zone_radius)
-        & (jnp.linalg.norm(rel[:, :2], axis=-1) <= cfg.landing_max_rel_xy_speed)
-        & (-rel[:, 2] <= cfg.landing_max_descent_speed)
-        & (f.cos_tilt >= jnp.cos(cfg.landing_max_tilt))
+        & (d_xy < zone_radius)
+        & (jnp.linalg.norm(rel[:, :2], axis=-1) < cfg.landing_max_rel_xy_speed)
+        & (f.drone_vel[:, 2] <= 0.0)
+        & (-f.drone_vel[:, 2] < max_descent_speed)
+        & (tilt < cfg.landing_max_tilt)
     )
     landed = pad_contact & gentle
-    ground = ~over_pad & (z <= cfg.contact_height)
-    crashed = (pad_contact & ~gentle) | ground
+    crashed = (pad_contact & ~gentle) | (z < cfg.crash_height)
     xy_out = jnp.any(jnp.abs(f.drone_pos[:, :2]) > cfg.arena_half_size, axis=-1)
     oob = (xy_out | (z > cfg.arena_max_height)) & ~landed & ~crashed
     return LandingEvents(

@@ -5,9 +5,8 @@ Every term is an (n,) array (already carrying its sign and coefficient) in
 sum of the team and rover terms (:func:`agent_rewards`). Distances use the frame after the
 step (t) and the distances stored from the previous step (t - 1); the corridor gate
 sigma_c = sigmoid((r_corr - d_xy^t) / w). Command changes (the smoothness terms) are taken
-between the actions applied at t - 1 and t in normalized units ([-1, 1] over each command's
-range), as the pursuit-evasion env does; Table 3 does not state the units (see
-:class:`~marlmpc.envs.landing.config.LandingRewardConfig` for why not physical ones).
+between the physical commands applied at t - 1 and t (drone rad and N, rover m/s and
+rad/s), as in the authors' published runs; Table 3 does not state the units.
 """
 
 from __future__ import annotations
@@ -56,11 +55,12 @@ def reward_terms(
     prev_d_xy: Array,
     prev_d_z: Array,
     events: LandingEvents,
-    drone_act: Array,
-    prev_drone_act: Array,
-    rover_act: Array,
-    prev_rover_act: Array,
+    drone_cmd: Array,
+    prev_drone_cmd: Array,
+    rover_cmd: Array,
+    prev_rover_cmd: Array,
     cfg: LandingConfig,
+    zone_radius: Array | float,
 ) -> dict[str, Array]:
     """All Table 3 terms, {name: (n,)}.
 
@@ -68,9 +68,10 @@ def reward_terms(
         f: frame after the step.
         prev_d_xy, prev_d_z: (n,) d_xy and d_z before the step, m.
         events: events of ``f``.
-        drone_act, prev_drone_act: (n, 4) normalized [roll, pitch, yaw, thrust] actions applied
-            at t and t - 1 (after clipping to [-1, 1]).
-        rover_act, prev_rover_act: (n, 3) normalized [vx, vy, omega] actions at t, t - 1.
+        drone_cmd, prev_drone_cmd: (n, 4) physical [roll, pitch, yaw (rad), thrust (N)]
+            commands applied at t and t - 1.
+        rover_cmd, prev_rover_cmd: (n, 3) [vx, vy (m/s), omega (rad/s)] commands at t, t - 1.
+        zone_radius: r_lz of the current level, m.
     """
     r = cfg.rewards
     d_xy, d_z = f.d_xy, f.d_z
@@ -78,11 +79,11 @@ def reward_terms(
     vel = f.drone_vel
     landed = events.landed.astype(vel.dtype)
     rel_speed = jnp.linalg.norm(f.rel_vel, axis=-1)
-    precision = jnp.maximum(1.0 - d_xy / cfg.landing_zone_radius, 0.0)
+    precision = jnp.maximum(1.0 - d_xy / zone_radius, 0.0)
     v_desc = jnp.maximum(-vel[:, 2], 0.0)
     speed = jnp.linalg.norm(vel, axis=-1)
-    d_drone = drone_act - prev_drone_act
-    d_rover = rover_act - prev_rover_act
+    d_drone = drone_cmd - prev_drone_cmd
+    d_rover = rover_cmd - prev_rover_cmd
     rover_v = f.rover_body_vel
     return {
         "xy_progress": r.progress * (prev_d_xy - d_xy),

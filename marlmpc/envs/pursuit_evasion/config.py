@@ -12,7 +12,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from marlmpc.dynamics.quadrotor import NOMINAL_MASS_KG
-from marlmpc.envs.drone_world import COLLISION_RADIUS
+from marlmpc.envs.drone_world import GRAVITY
 
 Array = jax.Array
 Vec3 = tuple[float, float, float]
@@ -66,7 +66,12 @@ def paper_levels() -> PursuitEvasionLevels:
 
 @dataclass(frozen=True)
 class PursuitEvasionConfig:
-    """Pursuit-evasion settings; ``make("pursuit_evasion", **fields)`` overrides any of them."""
+    """Pursuit-evasion settings; ``make("pursuit_evasion", **fields)`` overrides any of them.
+
+    Defaults are the paper's Tables 1 and 2 and, where the paper is silent, the authors'
+    published run (action box, units, pursuer gains, spawn points, geofence; see
+    ``docs/fidelity.md``).
+    """
 
     n_worlds: int = 128
     """Parallel worlds."""
@@ -80,66 +85,81 @@ class PursuitEvasionConfig:
     """first_principles physics frequency in Hz."""
     attitude_freq: int = 500
     """Inner Mellinger attitude-controller frequency in Hz (the firmware's rate; evaders and
-    pursuers command attitude at ``control_freq``). At 50 Hz the inner loop limit-cycles by
-    about +-0.06 rad around a tilted command and matches the MPC's so_rpy model less well."""
+    pursuers command attitude at ``control_freq``)."""
     nominal_mass: float = NOMINAL_MASS_KG
-    """Nominal drone mass in kg (also the mass the action bounds and pursuer law assume)."""
+    """Nominal drone mass in kg (also the mass the action box, hover penalty and pursuer law
+    assume)."""
     randomize: bool = True
     """Draw mass, inertia and disturbances from the level's sigmas; False: nominal, none."""
     evader_mass: tuple[float, float] | None = None
     """Evaluation override: simulated masses (kg) of evader 0 and 1 (only the simulator's;
     MPC models keep the nominal mass). Overrides the mass draw of the evaders."""
-    evader_spawn: tuple[Vec3, Vec3] = ((1.0, -0.5, 1.0), (1.0, 0.5, 1.0))
+    evader_tilt_limit: float = 0.2
+    """Evader roll and pitch command box +-this, rad (action -1/+1)."""
+    evader_yaw_limit: float = 0.1
+    """Evader yaw command box +-this, rad (an absolute attitude set point)."""
+    evader_thrust_range: tuple[float, float] = (0.5, 1.5)
+    """Evader collective thrust command box as multiples of nominal m g."""
+    evader_spawn: tuple[Vec3, Vec3] = ((0.0, -0.5, 1.0), (0.0, 0.5, 1.0))
     """Nominal evader positions in m (centres of their spawn boxes)."""
-    pursuer_spawn: tuple[Vec3, Vec3] = ((-1.0, -0.5, 1.0), (-1.0, 0.5, 1.0))
-    """Nominal pursuer positions in m; pursuer i starts chasing evader i."""
+    pursuer_spawn: tuple[Vec3, Vec3] = ((3.0, -0.25, 1.0), (3.0, 0.25, 1.0))
+    """Nominal pursuer positions in m (centres of their spawn boxes)."""
+    random_targets: bool = True
+    """Each episode assigns the pursuers a random permutation of the evaders as targets
+    (False: pursuer i chases evader i)."""
+    spawn_check: bool = False
+    """Redraw spawns until teammates start farther apart than their collision distance plus
+    ``spawn_margin`` (as the paper describes). The published runs never checked: at level 1
+    the pursuers then start inside their collision distance in about 44 % of episodes (free
+    evader wins)."""
     spawn_margin: float = 0.1
-    """Teammates spawn at least their collision distance plus this margin (m) apart."""
+    """Margin (m) of the spawn check."""
     spawn_tries: int = 8
-    """Candidate spawns drawn per world; if none passes the check the nominal one is used."""
-    geofence_low: Vec3 = (-3.0, -3.0, 0.0)
-    """Lower corner of the geofence box in m (an evader leaving it dies)."""
-    geofence_high: Vec3 = (3.0, 3.0, 3.0)
+    """Candidate spawns drawn per world by the spawn check; if none passes, the nominal one."""
+    geofence_low: Vec3 = (-5.0, -5.0, 0.5)
+    """Lower corner of the geofence box in m: an evader below its floor hit the ground, one
+    outside any other side left the geofence; both die."""
+    geofence_high: Vec3 = (5.0, 5.0, 2.0)
     """Upper corner of the geofence box in m."""
-    ground_radius: float = COLLISION_RADIUS
-    """An evader whose centre is below this height (m, the collision sphere) hit the ground."""
     # Pursuer law (pursuer_law.py).
-    pursuer_nav_constant: float = 3.0
+    pursuer_nav_constant: float = 5.0
     """N, proportional-navigation gain."""
-    pursuer_los_gain: float = 2.0
+    pursuer_los_gain: float = 3.0
     """K_v, line-of-sight speed gain in 1/s."""
-    pursuer_los_speed: float = 1.5
+    pursuer_los_speed: float = 0.75
     """V_min, closing speed (m/s) the line-of-sight term keeps up."""
     pursuer_max_tilt: float = 0.2
     """Pursuer roll/pitch command limit in rad."""
+    pursuer_max_yaw: float = 0.1
+    """Pursuer yaw command limit in rad."""
     pursuer_thrust_range: tuple[float, float] = (0.5, 1.5)
     """Pursuer thrust command range as multiples of m g."""
-    # Table 1 reward coefficients (all team terms divided by n_pairs).
+    # Table 1 rewards; the team reward is their sum divided by n_pairs.
     capture_reward: float = -5.0
     """Per captured evader."""
     evader_collision_reward: float = -5.0
-    """Per evader that died colliding with its teammate."""
+    """Per colliding evader pair (both die; team: -5 / n_pairs)."""
     pursuer_collision_reward: float = 30.0
-    """Per pursuer that died colliding with its teammate."""
+    """Per colliding pursuer pair (both die; team: 30 / n_pairs)."""
     closing_velocity_coef: float = 1.0
-    """Times sum over ordered pursuer pairs of max(-v_ij . r_ij/|r_ij|, 0) m/s, at a pursuer
-    collision."""
+    """Times the closing speed max(-(v_1 - v_2) . r_12 / |r_12|, 0) (m/s) of a colliding
+    pursuer pair, on the collision step."""
     boundary_reward: float = -5.0
-    """Per evader that left the geofence or hit the ground."""
+    """Per evader that hit the ground or left the geofence."""
     proximity_coef: float = 0.3
-    """Times exp(-proximity_decay |p_p1 - p_p2|) while both pursuers live."""
+    """Times exp(-proximity_decay |p_p1 - p_p2|), every step, dead pursuers included."""
     proximity_decay: float = 2.5
     """lambda of the proximity term in 1/m."""
     attitude_coef: float = 0.01
-    """Penalty times |[roll, pitch, yaw]| (rad) per live evader."""
+    """Penalty times |[roll, pitch, yaw]| (rad, the evader's attitude) per live evader."""
     velocity_coef: float = 0.03
     """Penalty times |v|^2 (m^2/s^2) per live evader."""
     hover_thrust_coef: float = 0.5
-    """Penalty times (a_T - a_T,hover)^2 in normalized action units per live evader."""
+    """Penalty times (T - m g)^2 (N^2, commanded thrust, nominal m) per live evader."""
     thrust_smoothness_coef: float = 5.0
-    """Penalty times (a_T - a_T,prev)^2 in normalized action units per live evader."""
+    """Penalty times (T - T_prev)^2 (N^2, commanded thrust) per live evader."""
     control_smoothness_coef: float = 1.0
-    """Penalty times |a_rpy - a_rpy,prev|^2 in normalized action units per live evader."""
+    """Penalty times |rpy_cmd - rpy_cmd,prev|^2 (rad^2, commanded attitude) per live evader."""
     n_pairs: int = 2
     """N_pairs, the normalization of the team reward."""
     success_threshold: float = 0.7
@@ -162,8 +182,21 @@ class PursuitEvasionConfig:
             )
         if self.spawn_tries < 1:
             raise ValueError(f"spawn_tries must be at least 1, got {self.spawn_tries}")
+        lo, hi = self.evader_thrust_range
+        if not 0 < lo < hi:
+            raise ValueError(f"evader_thrust_range must be 0 < low < high, got {(lo, hi)}")
+        if not (self.evader_tilt_limit > 0 and self.evader_yaw_limit > 0):
+            raise ValueError("evader_tilt_limit and evader_yaw_limit must be positive (rad)")
 
     @property
     def episode_steps(self) -> int:
         """Steps in one episode."""
         return int(round(self.episode_seconds * self.control_freq))
+
+    def evader_action_box(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(low, high) physical evader commands [roll, pitch, yaw (rad), thrust (N)] of
+        actions -1 and +1."""
+        a, y = self.evader_tilt_limit, self.evader_yaw_limit
+        weight = self.nominal_mass * GRAVITY
+        lo, hi = self.evader_thrust_range
+        return (-a, -a, -y, lo * weight), (a, a, y, hi * weight)

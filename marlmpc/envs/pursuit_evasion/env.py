@@ -2,20 +2,24 @@
 
 Implements the contract of ``marlmpc.envs.base`` as ``make("pursuit_evasion", **config)``.
 Drone order inside the state: 0, 1 = evaders (the agents), 2, 3 = pursuers (flown by
-``pursuer_law``). Rules and rewards live in ``pursuit_evasion_rules``, settings and Table 2 in
-``pursuit_evasion_config``.
+``pursuer_law``). Rules and rewards live in ``rules``, settings and Table 2 in ``config``.
+Where the paper is silent the authors' published run decides (``docs/fidelity.md``).
 
-Observation of evader i (46 floats; j = 1 - i is its teammate); see ``OBS_LAYOUT``:
-    own position (3), velocity (3), rotation matrix row-major (9), body rates (3), own alive
-    flag (1), one-hot agent ID (2), teammate position, velocity, alive (7), pursuer 0 and 1
-    position, velocity, alive (2 x 7), each pursuer's target one-hot over [self, teammate]
-    (2 x 2). Entries of dead drones (and an own observation after death) are zero except
-    the one-hot ID; the targets of a dead pursuer are zero.
+Observation of evader i (52 floats, the published layout); see ``OBS_LAYOUT``:
+    own position (3), velocity (3), rotation matrix row-major (9), body rates (3); agent
+    one-hot (2, the own bit times own alive); evader 0 and evader 1 (position, velocity,
+    alive; 2 x 7); pursuer 0 and 1 (2 x 7); each pursuer's target one-hot over [e0, e1]
+    (2 x 2). Blocks of dead drones are zero, as are a dead pursuer's targets.
 Critic state (80 floats, drones in fixed order e0, e1, p0, p1); see ``STATE_LAYOUT``:
-    per drone position, velocity, rotation matrix, body rates (4 x 18, zero when dead),
-    alive flags (4), each pursuer's target one-hot over [e0, e1] (2 x 2).
-Actions per evader, in [-1, 1]: [roll, pitch, yaw, thrust] mapped linearly onto
-``marlmpc.dynamics.quadrotor.action_bounds(nominal_mass)`` (rad, rad, rad, N).
+    per drone position, velocity, rotation matrix, body rates, alive (4 x 19; dead drones keep
+    their values), each pursuer's target one-hot over [e0, e1] (2 x 2).
+Actions per evader, in [-1, 1]: [roll, pitch, yaw, thrust] mapped linearly onto the
+evader action box (``PursuitEvasionConfig.evader_action_box``: +-0.2, +-0.2, +-0.1 rad,
+0.5-1.5 m g).
+
+Dead drones keep being simulated: a dead pursuer is commanded zero attitude and zero thrust
+(it falls), a dead evader keeps flying the actions it is given; neither takes part in any
+rule. Disturbances (levels 6-10) are white noise drawn at every 500 Hz physics step.
 """
 
 from __future__ import annotations
@@ -26,11 +30,10 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from marlmpc.dynamics.quadrotor import action_bounds
 from marlmpc.envs import drone_world as dw
-from marlmpc.envs.pursuit_evasion import pursuer_law as law
 from marlmpc.envs.base import AgentSpec, register
 from marlmpc.envs.curriculum import level_params
+from marlmpc.envs.pursuit_evasion import pursuer_law as law
 from marlmpc.envs.pursuit_evasion.config import (
     PursuitEvasionConfig,
     PursuitEvasionLevels,
@@ -47,20 +50,21 @@ OBS_LAYOUT: dict[str, slice] = {
     "own_vel": slice(3, 6),
     "own_rot": slice(6, 15),
     "own_body_rates": slice(15, 18),
-    "own_alive": slice(18, 19),
-    "agent_id": slice(19, 21),
-    "teammate": slice(21, 28),
-    "pursuer_0": slice(28, 35),
-    "pursuer_1": slice(35, 42),
-    "targets": slice(42, 46),
+    "agent_id": slice(18, 20),
+    "evader_0": slice(20, 27),
+    "evader_1": slice(27, 34),
+    "pursuer_0": slice(34, 41),
+    "pursuer_1": slice(41, 48),
+    "targets": slice(48, 52),
 }
-OBS_DIM = 46
+OBS_DIM = 52
 STATE_LAYOUT: dict[str, slice] = {
-    **{name: slice(18 * k, 18 * (k + 1)) for k, name in enumerate(("e0", "e1", "p0", "p1"))},
-    "alive": slice(72, 76),
+    **{name: slice(19 * k, 19 * (k + 1)) for k, name in enumerate(("e0", "e1", "p0", "p1"))},
     "targets": slice(76, 80),
 }
 STATE_DIM = 80
+INITIAL_LOG_STD = (-0.5, -0.5, -1.0, -1.3)
+"""Published initial log-std of the evaders' [roll, pitch, yaw, thrust] actions."""
 
 
 @struct.dataclass
@@ -71,7 +75,8 @@ class PursuitEvasionState:
         sim: crazyflow SimData of the N x 4 drones.
         alive: (N, 4) bool, drones alive (e0, e1, p0, p1).
         target: (N, 2) int32, evader index each pursuer chases.
-        prev_action: (N, 2, 4) the evaders' previous normalized actions.
+        prev_cmd: (N, 2, 4) the evaders' previous physical commands [rad, rad, rad, N]
+            (hover at the start of an episode).
         time: (N,) int32 steps taken in the current episode.
         episode_return: (N,) float32 team reward summed over the current episode.
         level: () int32 curriculum level, 1-based.
@@ -80,7 +85,7 @@ class PursuitEvasionState:
     sim: Any
     alive: Array
     target: Array
-    prev_action: Array
+    prev_cmd: Array
     time: Array
     episode_return: Array
     level: Array
@@ -109,11 +114,10 @@ class PursuitEvasionEnv:
             attitude_freq=cfg.attitude_freq,
             nominal_mass=cfg.nominal_mass,
         )
-        low, high = action_bounds(cfg.nominal_mass)
+        low, high = cfg.evader_action_box()
         self._act_low = jnp.asarray(low, jnp.float32)
         self._act_high = jnp.asarray(high, jnp.float32)
-        hover = cfg.nominal_mass * dw.GRAVITY
-        self.hover_action = float(2 * (hover - low[3]) / (high[3] - low[3]) - 1)
+        self.hover_cmd = jnp.asarray([0.0, 0.0, 0.0, cfg.nominal_mass * dw.GRAVITY], jnp.float32)
         spec = AgentSpec(
             obs_dim=OBS_DIM,
             act_dim=4,
@@ -121,6 +125,8 @@ class PursuitEvasionEnv:
             action_high=tuple(float(x) for x in high),
             mpc_model="quadrotor",
             mpc_state_dim=12,
+            log_std_init=INITIAL_LOG_STD,
+            mpc_cost="quadrotor",
         )
         self.specs = {agent: spec for agent in AGENTS}
         self.gains = law.PursuerGains(
@@ -128,11 +134,13 @@ class PursuitEvasionEnv:
             los_gain=cfg.pursuer_los_gain,
             los_speed=cfg.pursuer_los_speed,
             max_tilt=cfg.pursuer_max_tilt,
+            max_yaw=cfg.pursuer_max_yaw,
             thrust_min=cfg.pursuer_thrust_range[0],
             thrust_max=cfg.pursuer_thrust_range[1],
         )
         self._nominal = jnp.asarray(cfg.evader_spawn + cfg.pursuer_spawn, jnp.float32)
-        self._check_nominal_spawn()
+        if cfg.spawn_check:
+            self._check_nominal_spawn()
 
     @property
     def obs_dim(self) -> dict[str, int]:
@@ -156,19 +164,22 @@ class PursuitEvasionEnv:
         cfg, n = self.cfg, self.n_worlds
         for agent in AGENTS:
             dw.check_shape(f"actions[{agent!r}]", actions[agent], (n, 4))
+        k_reset, k_noise = jax.random.split(key)
         action = jnp.clip(jnp.stack([actions[a] for a in AGENTS], axis=1), -1.0, 1.0)
-        evader_cmd = self._act_low + (action + 1.0) / 2.0 * (self._act_high - self._act_low)
+        evader_cmd = self.evader_command(action)
         pos, vel = dw.position(state.sim), dw.velocity(state.sim)
         t_pos = jnp.take_along_axis(pos[:, :2], state.target[..., None], axis=1)
         t_vel = jnp.take_along_axis(vel[:, :2], state.target[..., None], axis=1)
+        body_z = dw.rotation_matrix(state.sim)[:, 2:, :, 2]
         pursuer_cmd = law.pursuer_commands(
-            self.gains, pos[:, 2:], vel[:, 2:], t_pos, t_vel, cfg.nominal_mass
+            self.gains, pos[:, 2:], vel[:, 2:], t_pos, t_vel, cfg.nominal_mass, body_z
         )
+        pursuer_cmd = pursuer_cmd * state.alive[:, 2:, None]
         cmd = jnp.concatenate([evader_cmd, pursuer_cmd], axis=1)
-        sim = self.world.step(state.sim, cmd)
-        sim = dw.freeze(sim, ~state.alive, state.sim)
-
         row = level_params(self.levels, state.level)
+        on = 1.0 if cfg.randomize else 0.0
+        sim = self.world.step(state.sim, cmd, k_noise, on * row.sigma_force, on * row.sigma_torque)
+
         pos, vel = dw.position(sim), dw.velocity(sim)
         deaths = apply_death_rules(
             cfg, pos, state.alive, row.pursuer_collision, row.evader_collision
@@ -180,9 +191,8 @@ class PursuitEvasionEnv:
             pos,
             vel,
             dw.euler_rpy(sim)[:, :2],
-            action,
-            state.prev_action,
-            self.hover_action,
+            evader_cmd,
+            state.prev_cmd,
         )
         reward = sum(terms.values())
         alive = deaths.alive
@@ -197,19 +207,21 @@ class PursuitEvasionEnv:
             sim=sim,
             alive=alive,
             target=target,
-            prev_action=action,
+            prev_cmd=evader_cmd,
             time=time,
             episode_return=episode_return,
         )
         final_global_state = self.global_state(stepped)
         # Most steps end no episode: skip the reset draws then (a select under vmap).
         next_state = jax.lax.cond(
-            done.any(), lambda st: self._reset_worlds(key, st, done), lambda st: st, stepped
+            done.any(), lambda st: self._reset_worlds(k_reset, st, done), lambda st: st, stepped
         )
         obs = self.observations(next_state)
         rewards = {agent: reward for agent in AGENTS}
         dones = {agent: ~alive[:, i] | done for i, agent in enumerate(AGENTS)}
         dones["__all__"] = done
+        # Pursuers already inside their collision distance at spawn: a "free" evader win.
+        free_win = evader_win & (time == 1) & deaths.pursuer_collision.any(axis=1)
         infos = {
             "episode_done": done,
             "terminated": terminated,
@@ -217,6 +229,7 @@ class PursuitEvasionEnv:
             "success": evader_win,
             "evader_win": evader_win,
             "pursuer_win": pursuer_win,
+            "free_win": free_win,
             "alive": {agent: alive[:, i] for i, agent in enumerate(AGENTS)},
             "pursuer_alive": alive[:, 2:],
             "mpc_state": self.mpc_state(next_state),
@@ -227,6 +240,11 @@ class PursuitEvasionEnv:
             "reward_terms": terms,
         }
         return obs, next_state, rewards, dones, infos
+
+    def evader_command(self, action: Array) -> Array:
+        """Physical evader commands (..., 4) [rad, rad, rad, N] of actions in [-1, 1]."""
+        a = jnp.clip(action, -1.0, 1.0)
+        return self._act_low + (a + 1.0) / 2.0 * (self._act_high - self._act_low)
 
     def set_level(self, state: PursuitEvasionState, level: int | Array) -> PursuitEvasionState:
         """Same state at ``level`` (clipped to 1..10): the death rules use its distances from
@@ -239,26 +257,21 @@ class PursuitEvasionEnv:
         return {agent: x[:, i] for i, agent in enumerate(AGENTS)}
 
     def observations(self, state: PursuitEvasionState) -> dict[str, Array]:
-        """{agent: (N, 46)} observations laid out as ``OBS_LAYOUT``."""
+        """{agent: (N, 52)} observations laid out as ``OBS_LAYOUT``."""
         sim, alive = state.sim, state.alive
         n = self.n_worlds
         alive_f = alive.astype(jnp.float32)
         pos, vel = dw.position(sim), dw.velocity(sim)
         rot = dw.rotation_matrix(sim).reshape(n, 4, 9)
         rates = dw.body_rates(sim)
-        kinematic = jnp.concatenate([pos, vel], axis=-1) * alive_f[..., None]  # (N, 4, 6)
-        others = jnp.concatenate([kinematic, alive_f[..., None]], axis=-1)  # (N, 4, 7)
-        target_hot = jax.nn.one_hot(state.target, 2) * alive_f[:, 2:, None]  # (N, 2, 2)
+        blocks = jnp.concatenate([pos, vel, alive_f[..., None]], axis=-1) * alive_f[..., None]
+        targets = (jax.nn.one_hot(state.target, 2) * alive_f[:, 2:, None]).reshape(n, 4)
+        others = jnp.concatenate([blocks.reshape(n, 28), targets], axis=-1)
         obs = {}
         for i, agent in enumerate(AGENTS):
-            j = 1 - i
             own = jnp.concatenate([pos[:, i], vel[:, i], rot[:, i], rates[:, i]], -1)
-            own = jnp.concatenate([own, jnp.ones((n, 1))], -1)
-            agent_id = jnp.broadcast_to(jax.nn.one_hot(i, 2), (n, 2))
-            relative_targets = target_hot[..., jnp.array([i, j])].reshape(n, 4)
-            seen = jnp.concatenate([others[:, j], others[:, 2], others[:, 3], relative_targets], -1)
-            me = alive_f[:, i, None]  # a dead evader sees nothing but its ID
-            obs[agent] = jnp.concatenate([own * me, agent_id, seen * me], -1)
+            agent_id = jax.nn.one_hot(i, 2)[None, :] * alive_f[:, i, None]
+            obs[agent] = jnp.concatenate([own, agent_id, others], -1)
         return obs
 
     def global_state(self, state: PursuitEvasionState) -> Array:
@@ -267,24 +280,29 @@ class PursuitEvasionEnv:
         alive_f = state.alive.astype(jnp.float32)
         rot = dw.rotation_matrix(sim).reshape(n, 4, 9)
         drones = jnp.concatenate(
-            [dw.position(sim), dw.velocity(sim), rot, dw.body_rates(sim)], axis=-1
-        )
-        drones = (drones * alive_f[..., None]).reshape(n, 72)
-        targets = (jax.nn.one_hot(state.target, 2) * alive_f[:, 2:, None]).reshape(n, 4)
-        return jnp.concatenate([drones, alive_f, targets], axis=-1)
+            [dw.position(sim), dw.velocity(sim), rot, dw.body_rates(sim), alive_f[..., None]],
+            axis=-1,
+        ).reshape(n, 76)
+        targets = jax.nn.one_hot(state.target, 2).reshape(n, 4)
+        return jnp.concatenate([drones, targets], axis=-1)
 
     # ------------------------------------------------------------------ resets
     def spawn_positions(self, key: Array, level: Array) -> Array:
-        """(N, 4, 3) start positions at ``level``: boxes around the nominal positions, the first
-        of ``spawn_tries`` candidates that passes :meth:`spawn_ok`, else the nominal spawn."""
+        """(N, 4, 3) start positions at ``level``: uniform boxes around the nominal positions
+        (evaders: +-evader_spawn on every axis, pursuers: +-pursuer_spawn_xy/z). With
+        ``spawn_check``, the first of ``spawn_tries`` candidates that passes :meth:`spawn_ok`
+        (else the nominal spawn); without it (the published runs) the first candidate."""
         cfg, n = self.cfg, self.n_worlds
         row = level_params(self.levels, level)
         half = jnp.stack(
             [jnp.full((3,), row.evader_spawn)] * 2
             + [jnp.stack([row.pursuer_spawn_xy, row.pursuer_spawn_xy, row.pursuer_spawn_z])] * 2
         )  # (4, 3)
-        noise = jax.random.uniform(key, (cfg.spawn_tries, n, 4, 3), minval=-1.0, maxval=1.0)
+        tries = cfg.spawn_tries if cfg.spawn_check else 1
+        noise = jax.random.uniform(key, (tries, n, 4, 3), minval=-1.0, maxval=1.0)
         candidates = self._nominal + noise * half
+        if not cfg.spawn_check:
+            return candidates[0]
         ok = jax.vmap(lambda p: self.spawn_ok(p, level))(candidates)  # (tries, N)
         first = jnp.argmax(ok, axis=0)
         chosen = jnp.take_along_axis(candidates, first[None, :, None, None], axis=0)[0]
@@ -300,7 +318,7 @@ class PursuitEvasionEnv:
         d_ee = jnp.linalg.norm(pos[:, 0] - pos[:, 1], axis=-1)
         d_pp = jnp.linalg.norm(pos[:, 2] - pos[:, 3], axis=-1)
         d_pe = jnp.linalg.norm(pos[:, :2, None] - pos[:, None, 2:], axis=-1).min(axis=(1, 2))
-        low = jnp.asarray(cfg.geofence_low) + jnp.asarray([0.0, 0.0, cfg.ground_radius + margin])
+        low = jnp.asarray(cfg.geofence_low) + jnp.asarray([0.0, 0.0, margin])
         inside = ((pos >= low) & (pos <= jnp.asarray(cfg.geofence_high))).all(axis=(1, 2))
         return (
             (d_ee >= row.evader_collision + margin)
@@ -313,7 +331,7 @@ class PursuitEvasionEnv:
         self, key: Array, state: PursuitEvasionState, mask: Array
     ) -> PursuitEvasionState:
         cfg = self.cfg
-        k_spawn, k_phys = jax.random.split(key)
+        k_spawn, k_phys, k_target = jax.random.split(key, 3)
         row = level_params(self.levels, state.level)
         on = 1.0 if cfg.randomize else 0.0
         phys = draw_physics(
@@ -324,27 +342,25 @@ class PursuitEvasionEnv:
             self.world.nominal_inertia,
             on * row.sigma_mass,
             on * row.sigma_inertia,
-            on * row.sigma_force,
-            on * row.sigma_torque,
         )
         mass = phys.mass
         if cfg.evader_mass is not None:
             mass = mass.at[:, :2].set(jnp.asarray(cfg.evader_mass, jnp.float32))
         pos = self.spawn_positions(k_spawn, state.level)
         sim = self.world.reset(state.sim, mask, pos, mass, phys.inertia)
-        disturbed = dw.set_disturbance(sim, phys.force, phys.torque)
-        sim = dw.select_worlds(mask, disturbed, sim)
         fresh = self._initial_state(state.level, sim)
+        if cfg.random_targets:
+            swap = jax.random.bernoulli(k_target, 0.5, (self.n_worlds, 1))
+            fresh = fresh.replace(target=jnp.where(swap, 1 - fresh.target, fresh.target))
         return dw.select_worlds(mask, fresh, state)
 
     def _initial_state(self, level: Array, sim: Any = None) -> PursuitEvasionState:
         n = self.n_worlds
-        hover = jnp.zeros((n, 2, 4), jnp.float32).at[..., 3].set(self.hover_action)
         return PursuitEvasionState(
             sim=self.world.init_data() if sim is None else sim,
             alive=jnp.ones((n, 4), bool),
             target=jnp.broadcast_to(jnp.arange(2, dtype=jnp.int32), (n, 2)),
-            prev_action=hover,
+            prev_cmd=jnp.broadcast_to(self.hover_cmd, (n, 2, 4)),
             time=jnp.zeros((n,), jnp.int32),
             episode_return=jnp.zeros((n,), jnp.float32),
             level=level,

@@ -9,10 +9,12 @@ rotation rate):
 
 The first term turns the pursuer's velocity with the rotating line of sight, the second
 keeps its speed along the line of sight at least ``V_min`` (so it closes in on a slow or
-hovering target, where PN alone gives no acceleration), the third cancels gravity. The
-acceleration is flown as an attitude command at yaw 0: the body z axis points along a, with
-roll/pitch clipped to ``max_tilt`` and the thrust m |a| clipped to [thrust_min, thrust_max]
-x m g.
+hovering target, where PN alone gives no acceleration), the third cancels gravity. As in
+the authors' published runs, the force F = m a (nominal m) is flown as an attitude command:
+the desired body z axis along F, the body x axis as close to world x as that allows
+(heading 0), converted to roll, pitch, yaw (scipy 'xyz') and clipped to +-``max_tilt`` and
++-``max_yaw``; the thrust is F projected on the pursuer's *current* body z axis, clipped to
+[thrust_min, thrust_max] x m g.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+
+from marlmpc.envs.drone_world import matrix_to_rpy
 
 Array = jax.Array
 
@@ -34,14 +38,16 @@ class PursuerGains:
         los_gain: K_v, line-of-sight speed gain in 1/s.
         los_speed: V_min, desired closing speed along the line of sight in m/s.
         max_tilt: roll/pitch command limit in rad.
+        max_yaw: yaw command limit in rad.
         thrust_min: lowest thrust command as a multiple of m g.
         thrust_max: highest thrust command as a multiple of m g.
     """
 
-    nav_constant: float = 3.0
-    los_gain: float = 2.0
-    los_speed: float = 1.5
+    nav_constant: float = 5.0
+    los_gain: float = 3.0
+    los_speed: float = 0.75
     max_tilt: float = 0.2
+    max_yaw: float = 0.1
     thrust_min: float = 0.5
     thrust_max: float = 1.5
 
@@ -71,27 +77,39 @@ def guidance_acceleration(
 
 
 def acceleration_to_attitude(
-    gains: PursuerGains, acc: Array, mass: Array | float, gravity: float = 9.81
+    gains: PursuerGains,
+    acc: Array,
+    mass: Array | float,
+    body_z: Array,
+    gravity: float = 9.81,
 ) -> Array:
-    """Attitude command (..., 4) [roll, pitch, yaw = 0 (rad), thrust (N)] flying ``acc``.
-
-    For R = Rz(0) Ry(pitch) Rx(roll) the body z axis is [cos r sin p, -sin r, cos r cos p],
-    so roll = asin(-a_y / |a|) and pitch = atan2(a_x, a_z).
+    """Attitude command (..., 4) [roll, pitch, yaw (rad), thrust (N)] flying ``acc``.
 
     Args:
-        acc: (..., 3) desired specific thrust direction times magnitude, m/s^2.
+        acc: (..., 3) desired acceleration including gravity compensation, m/s^2.
         mass: kg, broadcastable to acc[..., 0] (the pursuer's nominal mass).
+        body_z: (..., 3) the pursuer's current body z axis in the world frame.
     """
-    norm = jnp.maximum(jnp.linalg.norm(acc, axis=-1), 1e-6)
-    roll = jnp.arcsin(jnp.clip(-acc[..., 1] / norm, -1.0, 1.0))
-    pitch = jnp.arctan2(acc[..., 0], acc[..., 2])
+    force = jnp.asarray(mass)[..., None] * acc
+    z = force / jnp.maximum(jnp.linalg.norm(force, axis=-1, keepdims=True), 1e-9)
+    x_c = jnp.broadcast_to(jnp.asarray([1.0, 0.0, 0.0], acc.dtype), z.shape)
+    y = jnp.cross(z, x_c)
+    y = y / jnp.maximum(jnp.linalg.norm(y, axis=-1, keepdims=True), 1e-9)
+    x = jnp.cross(y, z)
+    rot = jnp.stack([x, y, z], axis=-1)  # columns: body axes in the world frame
+    roll, pitch, yaw = jnp.moveaxis(matrix_to_rpy(rot), -1, 0)
     weight = jnp.asarray(mass) * gravity
     thrust = jnp.clip(
-        jnp.asarray(mass) * norm, gains.thrust_min * weight, gains.thrust_max * weight
+        jnp.sum(force * body_z, axis=-1), gains.thrust_min * weight, gains.thrust_max * weight
     )
-    lim = gains.max_tilt
+    lim, ylim = gains.max_tilt, gains.max_yaw
     return jnp.stack(
-        [jnp.clip(roll, -lim, lim), jnp.clip(pitch, -lim, lim), jnp.zeros_like(norm), thrust],
+        [
+            jnp.clip(roll, -lim, lim),
+            jnp.clip(pitch, -lim, lim),
+            jnp.clip(yaw, -ylim, ylim),
+            thrust,
+        ],
         axis=-1,
     )
 
@@ -103,11 +121,13 @@ def pursuer_commands(
     target_pos: Array,
     target_vel: Array,
     mass: Array | float,
+    body_z: Array,
     gravity: float = 9.81,
 ) -> Array:
-    """Attitude commands (..., 4) of pursuers chasing their targets (inputs (..., 3))."""
+    """Attitude commands (..., 4) of pursuers chasing their targets (inputs (..., 3);
+    ``body_z`` the pursuers' current body z axes)."""
     acc = guidance_acceleration(gains, pursuer_pos, pursuer_vel, target_pos, target_vel, gravity)
-    return acceleration_to_attitude(gains, acc, mass, gravity)
+    return acceleration_to_attitude(gains, acc, mass, body_z, gravity)
 
 
 def nearest_live_target(

@@ -3,6 +3,7 @@ acting with the initial exploration noise, free wins at spawn, and the median pe
 reward under that noise, beside the authors' published env (``../shared/REFERENCE.md``).
 
     python benchmarks/pursuit_baselines.py [--worlds 512] [--seed 0] [--levels 1 2 ...]
+        [--no-randomize]
 
 Every world plays its first episode to the end (1000 steps at most); "free" wins are evader
 wins decided on the first step because the pursuers spawned inside their collision
@@ -76,6 +77,9 @@ def main() -> None:
     parser.add_argument("--worlds", type=int, default=512)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--levels", type=int, nargs="+", default=list(range(1, 11)))
+    parser.add_argument(
+        "--no-randomize", action="store_true", help="nominal masses, no disturbances"
+    )
     args = parser.parse_args()
     std = np.exp(np.asarray(INITIAL_LOG_STD))
     print(
@@ -85,7 +89,9 @@ def main() -> None:
     print("|---|---|---|---|---|")
     medians = {}
     for level in args.levels:
-        env = make("pursuit_evasion", n_worlds=args.worlds, level=level)
+        env = make(
+            "pursuit_evasion", n_worlds=args.worlds, level=level, randomize=not args.no_randomize
+        )
         key = jax.random.key(args.seed)
         hover = first_episodes(env, key, None)
         noisy = first_episodes(env, key, std)

@@ -4,7 +4,10 @@ For each (env, actor) at the paper's defaults (128 worlds, rollout 256, 4 epochs
 minibatches, 256x256 networks) it reports world-steps/s of a whole iteration (rollout +
 update) and splits the time into rollout, update and the MPC solves inside them (the
 actors timed alone at the rollout's and the minibatches' batch sizes, forward and
-forward+backward). Run: ``python benchmarks/train.py [--worlds 128 --rollout 256]``.
+forward+backward). MPC actors are measured with each ``--mpc-update`` (``resolve``: the
+update re-solves every sample's MPC; ``linearized``: the rollout also computes the MPC
+sensitivities and the update uses the first-order model). Run:
+``python benchmarks/train.py [--worlds 128 --rollout 256 --mpc-update resolve linearized]``.
 """
 
 from __future__ import annotations
@@ -27,7 +30,13 @@ def _timed(fn, *args, repeats: int = 1):
 
 
 def measure(
-    env_name: str, kind: str, worlds: int, rollout_len: int, repeats: int, mpc_iterations=None
+    env_name: str,
+    kind: str,
+    worlds: int,
+    rollout_len: int,
+    repeats: int,
+    mpc_iterations=None,
+    mpc_update_mode: str = "resolve",
 ) -> dict:
     from marlmpc.envs import make
     from marlmpc.mappo.config import TrainConfig, override
@@ -36,7 +45,9 @@ def measure(
 
     cfg = override(
         TrainConfig(),
-        {"env": env_name, "ppo": {"n_worlds": worlds, "rollout_length": rollout_len},
+        {"env": env_name,
+         "ppo": {"n_worlds": worlds, "rollout_length": rollout_len,
+                 "mpc_update": mpc_update_mode},
          "actor": {"kind": kind, "mpc_iterations": mpc_iterations}},
     )  # fmt: skip
     env = make(env_name, n_worlds=worlds)
@@ -55,7 +66,7 @@ def measure(
 
     # The actors alone: forward at the rollout's batch (once per step), forward+backward at
     # the minibatch size (once per minibatch and epoch), per policy group.
-    ppo, mpc_roll, mpc_update = cfg.ppo, 0.0, 0.0
+    ppo, mpc_roll, mpc_update, sens = cfg.ppo, 0.0, 0.0, 0.0
     if kind == "mpc":
         mb = worlds * rollout_len // ppo.minibatches
         x0 = env.mpc_state(ts.carry.env_state)
@@ -71,6 +82,15 @@ def measure(
             fwd = jax.jit(mean)
             tile = lambda z, n: jnp.tile(z, (n // z.shape[0] + 1, 1))[:n]  # noqa: E731
             mpc_roll += rollout_len * _timed(fwd, p, tile(obs, b), tile(x, b), repeats=3)
+            if mpc_update_mode == "linearized":
+                # Forward solve plus the act_dim adjoints of J, once per rollout step.
+                jac = jax.jit(
+                    lambda p, o, x, actor=actor: (
+                        actor.act_with_sensitivity(p, o, x, actor.cold_start(o.shape[0]))[1].jac
+                    )
+                )
+                sens += rollout_len * _timed(jac, p, tile(obs, b), tile(x, b), repeats=3)
+                continue
             grad = jax.jit(jax.grad(lambda p, o, x, mean=mean: mean(p, o, x).sum()))
             n = len(group) * mb
             per = _timed(grad, p, tile(obs, n), tile(x, n), repeats=1)
@@ -79,12 +99,14 @@ def measure(
     return {
         "env": env_name,
         "actor": kind,
+        "mpc_update": mpc_update_mode if kind == "mpc" else None,
         "world_steps_per_s": steps / iteration_s,
         "iteration_s": iteration_s,
         "rollout_s": rollout_s,
         "update_s": iteration_s - rollout_s,
         "mpc_in_rollout_s": mpc_roll,
         "mpc_in_update_s": mpc_update,
+        "sensitivities_s": sens,
         "compile_s": compile_s,
     }
 
@@ -103,20 +125,30 @@ def main() -> None:
         default=[None],
         help="MPC solver iteration bounds to measure (default: the solver's)",
     )
+    parser.add_argument(
+        "--mpc-update",
+        nargs="+",
+        default=["resolve", "linearized"],
+        choices=["resolve", "linearized"],
+        help="update modes of the MPC actor to measure",
+    )
     args = parser.parse_args()
     results = []
     for env_name in args.envs:
-        runs = [("mlp", None)] + [("mpc", it) for it in args.mpc_iterations]
-        for kind, its in runs:
-            r = measure(env_name, kind, args.worlds, args.rollout, args.repeats, its)
+        runs = [("mlp", None, "resolve")] + [
+            ("mpc", it, upd) for it in args.mpc_iterations for upd in args.mpc_update
+        ]
+        for kind, its, upd in runs:
+            r = measure(env_name, kind, args.worlds, args.rollout, args.repeats, its, upd)
             r["mpc_iterations"] = its
             results.append(r)
-            label = kind if kind == "mlp" else f"mpc (iterations {its or 'default'})"
+            label = kind if kind == "mlp" else f"mpc {upd} (iterations {its or 'default'})"
             print(
                 f"{env_name:16s} {label}: {r['world_steps_per_s']:8.0f} world-steps/s"
                 f"  iteration {r['iteration_s']:6.2f} s = rollout {r['rollout_s']:6.2f}"
                 f" + update {r['update_s']:6.2f}  (MPC solves: rollout {r['mpc_in_rollout_s']:.2f},"
-                f" update {r['mpc_in_update_s']:.2f})  compile {r['compile_s']:.0f} s",
+                f" update {r['mpc_in_update_s']:.2f}; forward + sensitivities alone"
+                f" {r['sensitivities_s']:.2f})  compile {r['compile_s']:.0f} s",
                 flush=True,
             )
         mlp = results[-len(runs)]
@@ -124,8 +156,8 @@ def main() -> None:
             ratio = mpc["iteration_s"] / mlp["iteration_s"]
             its = mpc["mpc_iterations"] or "default"
             print(
-                f"{env_name:16s} MPC (iterations {its}) / MLP cost per world-step: {ratio:.1f}x"
-                " (target <= 3x)"
+                f"{env_name:16s} MPC {mpc['mpc_update']} (iterations {its}) / MLP cost per"
+                f" world-step: {ratio:.1f}x (target <= 3x)"
             )
     if args.json:
         with open(args.json, "w") as f:

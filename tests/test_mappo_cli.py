@@ -62,7 +62,7 @@ def test_training_success_rates_pool_episodes(tmp_path):
     assert last == pytest.approx(2 / 10)  # iterations 4-5: 2 of 8 and 0 of 2
 
 
-def test_mpc_priors_reach_each_agents_actor_and_bad_groups_are_named():
+def test_mpc_cost_of_the_quickstart_reaches_each_agents_actor_and_bad_groups_are_named():
     from marlmpc.mappo.commands import QUICKSTART, QUICKSTART_PRESET
     from marlmpc.mappo.learners import Learners
     from marlmpc.mappo.presets import load_preset
@@ -73,15 +73,14 @@ def test_mpc_priors_reach_each_agents_actor_and_bad_groups_are_named():
     env = make_env(config)
     learners = Learners.build(env, config.actor, config.critic)
     drone, rover = learners.actors["drone"], learners.actors["rover"]
-    n = drone.ocp.horizon * (drone.ocp.nx + drone.ocp.nu)
-    # Quadrotor: horizontal position weights at 0.85, height reference at 0.4; the rover has
-    # no velocity_xy or position_z group, so only its position_xy weights move.
-    assert drone.init_sigmoid[n + 0] == pytest.approx(0.85)
-    assert drone.init_sigmoid[n + 6] == pytest.approx(0.65)
-    assert drone.init_sigmoid[2] == pytest.approx(0.4)
-    m = rover.ocp.horizon * (rover.ocp.nx + rover.ocp.nu)
-    assert rover.init_sigmoid[m + 0] == pytest.approx(0.85)
-    assert rover.init_sigmoid[m + 3] == pytest.approx(0.5)
-    bad = load_preset("landing_mpc", {"actor": {"mpc_weight_prior": {"wings": 0.5}}})
-    with pytest.raises(ValueError, match="mpc_weight_prior: unknown groups \\['wings'\\]"):
+    # Drone (one cost for all stages: 16 references, then 16 weights): horizontal position
+    # weights at log10 2.1 of [-3, 3] (sigmoid 0.85), horizontal velocity 0.9 (0.65), height
+    # reference -0.1 m of [-0.5, 0.5] (0.4). The rover shares only position_xy.
+    s = drone.layout.init_sigmoid
+    assert s[16 + 0] == pytest.approx(0.85) and s[16 + 6] == pytest.approx(0.65)
+    assert s[2] == pytest.approx(0.4) and s[0] == pytest.approx(0.5)
+    r = rover.layout.init_sigmoid
+    assert r[9 + 0] == pytest.approx(0.85) and r[9 + 3] == pytest.approx(0.5)
+    bad = load_preset("landing_mpc", {"actor": {"mpc_cost": {"wings": {"weight_init": 0.5}}}})
+    with pytest.raises(ValueError, match="mpc_cost: unknown groups \\['wings'\\]"):
         Learners.build(make_env(bad), bad.actor, bad.critic)

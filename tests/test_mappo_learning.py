@@ -24,7 +24,7 @@ def test_mpc_actor_learns_the_toy_task():
         "mpc",
         total_world_steps=32 * 40 * 30,
         ppo={"n_worlds": 32, "rollout_length": 40, "epochs": 4, "minibatches": 2, "lr": 1e-3},
-        actor={"mpc_velocity_prior": None, "mpc_iterations": 12, "hidden": [64, 64]},
+        actor={"mpc_iterations": 12, "hidden": [64, 64]},
         critic={"hidden": [64, 64]},
     )
     algo = MAPPO(ToyEnv(n_worlds=32, max_steps=40), config)

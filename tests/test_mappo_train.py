@@ -108,15 +108,19 @@ def test_metrics_are_finite_and_named(tmp_path, algo):
     assert (run_dir / "tb").is_dir() and (run_dir / "config.yaml").exists()
 
 
-def test_curriculum_advances_on_success():
-    """With an easy goal every episode succeeds, so the level rises once per full window."""
-    env = ToyEnv(n_worlds=8, goal_radius=0.6)  # spawn at 0.4 m: success at the first step
-    config = toy_config(curriculum_window=8)
-    algo = MAPPO(env, config)
+def test_curriculum_advances_only_at_block_ends():
+    """Every episode succeeds; an iteration is 8 worlds x 16 steps = 128 world-steps, a block
+    256: the level rises after every second iteration, never in between."""
+    env = ToyEnv(n_worlds=8, goal_radius=1.3)  # spawn within 1.2 m: success at the first step
+    algo = MAPPO(env, toy_config(curriculum_block_world_steps=256))
     ts = algo.init()
-    ts, m = algo.iteration(ts)
-    assert float(m["success_rate"]) == 1.0 and int(m["level"]) == 1
-    assert int(ts.curriculum.level) == 2 and int(ts.carry.env_state.level) == 2
+    levels = []
+    for _ in range(4):
+        ts, m = algo.iteration(ts)
+        assert float(m["success_rate"]) == 1.0
+        levels.append(int(ts.curriculum.level))
+    assert levels == [1, 2, 2, 3] and int(ts.carry.env_state.level) == 3
+    assert float(m["last_block_success_rate"]) == 1.0 and int(ts.curriculum.steps) == 0
 
 
 def test_presets_load_and_bad_names_fail_clearly():

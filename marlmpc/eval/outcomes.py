@@ -1,8 +1,10 @@
 """What an evaluation episode is summarized by, per environment, and the result tables.
 
-Pursuit-evasion (per first episode): evader win, pursuer win, timeout, and how many drones
-died of which cause. The env reports causes only through its Table 1 reward terms, each
-``coefficient * count / n_pairs``; the counts are recovered exactly from them.
+Pursuit-evasion (per first episode): evader win (and, of those, free wins: the pursuers
+spawned inside their collision distance and collided on the first step), pursuer win,
+timeout, and how many drones died of which cause. The env reports causes only through its
+Table 1 reward terms, each ``coefficient * events / n_pairs`` (an event is one drone, or one
+colliding pair); the counts are recovered exactly from them.
 Landing: landed / crashed / out of bounds / timeout and the drone's offset from the pad
 centre at the end of the episode (Delta x, Delta y, d), as in the paper's Table 5.
 """
@@ -14,12 +16,13 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-# Pursuit-evasion death causes: summary name -> (reward term, config coefficient field).
+# Pursuit-evasion death causes: summary name -> (reward term, config coefficient field,
+# drones lost per rewarded event: collisions are rewarded once per pair).
 _PE_CAUSES = {
-    "captures": ("capture", "capture_reward"),
-    "evader_collisions": ("evader_collision", "evader_collision_reward"),
-    "pursuer_collisions": ("pursuer_collision", "pursuer_collision_reward"),
-    "boundary": ("boundary", "boundary_reward"),
+    "captures": ("capture", "capture_reward", 1),
+    "evader_collisions": ("evader_collision", "evader_collision_reward", 2),
+    "pursuer_collisions": ("pursuer_collision", "pursuer_collision_reward", 2),
+    "boundary": ("boundary", "boundary_reward", 1),
 }
 # Columns of the landing env's critic state (marlmpc.envs.landing.observations).
 _LANDING_DXY = slice(19, 21)
@@ -30,14 +33,15 @@ def pursuit_summary(env: Any, infos: dict) -> tuple[dict, dict]:
     """Per-step (sums, finals) of pursuit-evasion: death counts summed, outcome kept."""
     cfg = env.cfg
     sums = {}
-    for name, (term, coef_field) in _PE_CAUSES.items():
+    for name, (term, coef_field, drones) in _PE_CAUSES.items():
         coef = getattr(cfg, coef_field)
         if coef == 0:
             raise ValueError(f"cannot count {name}: the env's {coef_field} is 0")
         count = infos["reward_terms"][term] * cfg.n_pairs / coef
-        sums[name] = jnp.round(count).astype(jnp.int32)
+        sums[name] = drones * jnp.round(count).astype(jnp.int32)
     finals = {
         "evader_win": infos["evader_win"],
+        "free_win": infos["free_win"],
         "pursuer_win": infos["pursuer_win"],
         "timeout": infos["truncated"],
         "length": infos["episode_length"],
@@ -77,7 +81,7 @@ def pursuit_table(sums: dict, finals: dict) -> dict[str, float]:
     """Counts and rates over the evaluated episodes (numpy inputs of shape (W,))."""
     n = len(finals["evader_win"])
     out: dict[str, float] = {"episodes": n}
-    for k in ("evader_win", "pursuer_win", "timeout"):
+    for k in ("evader_win", "free_win", "pursuer_win", "timeout"):
         out[k] = int(np.sum(finals[k]))
         out[f"{k}_rate"] = out[k] / n
     for k in _PE_CAUSES:
@@ -146,6 +150,10 @@ def format_pursuit_table(title: str, table: dict) -> str:
     n = table["episodes"]
     rows = [
         ("Evader win", f"{table['evader_win']}/{n} ({100 * table['evader_win_rate']:.1f}%)"),
+        (
+            "of which free at spawn",
+            f"{table['free_win']}/{n} ({100 * table['free_win_rate']:.1f}%)",
+        ),
         ("Pursuer win", f"{table['pursuer_win']}/{n} ({100 * table['pursuer_win_rate']:.1f}%)"),
         ("Timeout", f"{table['timeout']}/{n} ({100 * table['timeout_rate']:.1f}%)"),
         ("Evaders captured", str(table["captures"])),

@@ -46,6 +46,12 @@ class PPOConfig:
     """Standardize each agent's advantages over its valid rollout samples (as skrl does)."""
     normalize_values: bool = True
     """Critic predicts returns standardized by running statistics (skrl's value scaler)."""
+    mpc_update: Literal["resolve", "linearized"] = "resolve"
+    """How the update evaluates MPC actors: 'resolve' solves every sample's MPC again in
+    every minibatch (exact); 'linearized' uses the first-order model mean_old + J (raw -
+    raw_old) from the sensitivity J stored at rollout time (exact at the rollout's
+    parameters, no MPC solve in the update). Each iteration re-solves a fixed subsample at
+    the updated parameters and logs the linearization error (``lin_err_*`` metrics)."""
     normalize_inputs: bool = True
     """Standardize actor observations and the critic's state by running mean/std, clipped to
     +-5 (skrl's RunningStandardScaler, as in the authors' runs); the statistics are saved in
@@ -72,12 +78,13 @@ class ActorConfig:
     mpc_iterations: int | None = None
     """Interior-point iterations of the MPC solver (None: the solver's default)."""
     mpc_cost: Annotated[dict[str, dict[str, Any]] | None, tyro.conf.Suppress] = None
-    """Set in a preset (YAML), not on the command line. Changes to the MPC actors' published cost parameterization
-    (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``): {group: {field: value}} with the fields of
-    ``CostGroup`` (weight_log10, reference, reference_low, reference_high, stages,
-    weight_init, reference_init). Groups: quadrotor position_xy, position_z, attitude,
-    velocity_xy, velocity_z, body_rates, controls; rover position_xy, heading, velocity,
-    controls. A group an agent's model lacks is skipped for that agent."""
+    """Changes to the MPC actors' published cost parameterization, set in a preset (YAML),
+    not on the command line (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``):
+    {group: {field: value}} with the fields of ``CostGroup`` (weight_log10, reference,
+    reference_low, reference_high, stages, weight_init, reference_init). Groups: quadrotor
+    position_xy, position_z, attitude, velocity_xy, velocity_z, body_rates, controls; rover
+    position_xy, heading, velocity, controls. A group an agent's model lacks is skipped for
+    that agent."""
 
 
 @dataclass(frozen=True)

@@ -82,6 +82,7 @@ class Learners:
     critics: dict
     state_dim: int
     normalize_inputs: bool = False
+    linearized: bool = False
 
     @classmethod
     def build(
@@ -90,6 +91,7 @@ class Learners:
         actor: ActorConfig,
         critic: CriticConfig,
         normalize_inputs: bool = False,
+        linearized: bool = False,
     ) -> Learners:
         groups = tuple(tuple(g) for g in env.policy_groups)
         flat = [a for g in groups for a in g]
@@ -104,7 +106,7 @@ class Learners:
                 raise ValueError(f"agents {g} share a policy but have different AgentSpecs")
             actors[group_name(g)] = make_actor(actor, env.specs[g[0]])
             critics[group_name(g)] = Critic(env.state_dim + len(g), tuple(critic.hidden))
-        return cls(groups, actors, critics, env.state_dim, normalize_inputs)
+        return cls(groups, actors, critics, env.state_dim, normalize_inputs, linearized)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -150,18 +152,63 @@ class Learners:
             out[name] = p
         return out
 
-    def act(self, params: dict, name: str, obs: dict, mpc_x0: dict, warm: dict) -> dict:
+    def linearizes(self, name: str) -> bool:
+        """Whether group ``name``'s update uses the first-order MPC model (``linearized``
+        and an MPC actor)."""
+        return self.linearized and hasattr(self.actors[name], "linearized")
+
+    def act(
+        self,
+        params: dict,
+        name: str,
+        obs: dict,
+        mpc_x0: dict,
+        warm: dict,
+        lin: dict | None = None,
+    ) -> dict:
         """Evaluate group ``name``'s actor on all its agents in one batched call.
 
         The agents' (B, ...) inputs are stacked along the batch axis (one MPC solve per
         group, not per agent) and the ActorOutput is split back: {agent: ActorOutput}.
+        With ``lin`` ({agent: Linearization} from :meth:`act_with_sensitivity`) an MPC actor
+        is evaluated by its first-order model instead of solving the MPC.
         """
+        agents, x, stack = self._inputs(params, name, obs)
+        actor = self.actors[name]
+        if lin is not None and self.linearizes(name):
+            out = actor.linearized(params[name]["actor"], x, stack(lin))
+        else:
+            out = actor(params[name]["actor"], x, stack(mpc_x0), stack(warm))
+        return self._split(agents, obs, out)
+
+    def act_with_sensitivity(
+        self, params: dict, name: str, obs: dict, mpc_x0: dict, warm: dict
+    ) -> tuple[dict, dict]:
+        """As :meth:`act`, plus {agent: Linearization} of each MPC actor's mean (``()`` for
+        groups that do not linearize)."""
+        agents, x, stack = self._inputs(params, name, obs)
+        actor = self.actors[name]
+        if not self.linearizes(name):
+            out = actor(params[name]["actor"], x, stack(mpc_x0), stack(warm))
+            return self._split(agents, obs, out), {a: () for a in agents}
+        out, lin = actor.act_with_sensitivity(params[name]["actor"], x, stack(mpc_x0), stack(warm))
+        b = obs[agents[0]].shape[0]
+        lins = {
+            a: jax.tree.map(lambda v, i=i: v[i * b : (i + 1) * b], lin)
+            for i, a in enumerate(agents)
+        }
+        return self._split(agents, obs, out), lins
+
+    def _inputs(self, params: dict, name: str, obs: dict):
         agents = self.groups[self.names.index(name)]
         stack = lambda d: jax.tree.map(lambda *xs: jnp.concatenate(xs), *[d[a] for a in agents])  # noqa: E731
         x = stack(obs)
         if "obs_norm" in params[name]:
             x = params[name]["obs_norm"].standardize(x)
-        out = self.actors[name](params[name]["actor"], x, stack(mpc_x0), stack(warm))
+        return agents, x, stack
+
+    @staticmethod
+    def _split(agents, obs: dict, out) -> dict:
         b = obs[agents[0]].shape[0]
         result = {}
         for i, a in enumerate(agents):

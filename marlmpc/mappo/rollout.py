@@ -2,7 +2,8 @@
 
 Per step and agent the transition stores what the update needs to re-evaluate the policy
 exactly as it acted: the observation, the MPC initial state and the warm start the MPC
-actor used (the MPC is re-solved from these in every minibatch), the raw Gaussian sample
+actor used (the MPC is re-solved from these in every minibatch), or, for the linearized
+update, the first-order model of its mean (``Linearization``), the raw Gaussian sample
 (the env receives it clipped to [-1, 1]), its log-probability and the critic's value.
 """
 
@@ -42,6 +43,7 @@ class Transition:
     cont: dict  # (W,) bool, agent active at t+1 in the same episode
     boot: dict  # (W,) V(final state) at a time limit with the agent alive, else 0
     converged: dict  # (W,) bool, the actor's MPC converged
+    lin: dict  # agent -> Linearization of the MPC actor's mean (linearized update), else ()
     global_state: jax.Array  # (W, state_dim)
     episode_done: jax.Array  # (W,) bool
     success: jax.Array  # (W,) bool
@@ -79,9 +81,15 @@ def rollout(
         gs = env.global_state(c.env_state)
         x0 = env.mpc_state(c.env_state)
         values = values_of(learners, params, value_scale, gs)
-        outs = {}
+        outs, lins = {}, {}
         for name in learners.names:
-            outs.update(learners.act(params, name, c.obs, x0, c.warm))
+            if learners.linearizes(name) and not deterministic:
+                out, lin = learners.act_with_sensitivity(params, name, c.obs, x0, c.warm)
+                outs.update(out)
+                lins.update(lin)
+            else:
+                outs.update(learners.act(params, name, c.obs, x0, c.warm))
+                lins.update({a: () for a in learners.groups[learners.names.index(name)]})
         actions, logps, warms, conv = {}, {}, {}, {}
         act_keys = jax.random.split(k_act, len(env.agents))
         for agent, ka in zip(env.agents, act_keys, strict=True):
@@ -122,6 +130,7 @@ def rollout(
             cont=cont,
             boot=boot,
             converged=conv,
+            lin=lins,
             global_state=gs,
             episode_done=done,
             success=infos["success"],

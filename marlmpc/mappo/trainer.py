@@ -55,7 +55,11 @@ class MAPPO:
         self.env = env
         self.config = config
         self.learners = Learners.build(
-            env, config.actor, config.critic, normalize_inputs=ppo.normalize_inputs
+            env,
+            config.actor,
+            config.critic,
+            normalize_inputs=ppo.normalize_inputs,
+            linearized=ppo.mpc_update == "linearized",
         )
         total_steps = config.iterations * ppo.epochs * ppo.minibatches
         self.optimizers = make_optimizers(self.learners, ppo, total_steps)
@@ -132,6 +136,8 @@ class MAPPO:
         params, opt_state, diag = update(
             ts.params, ts.opt_state, batch, k_upd, learners, self.optimizers, ppo
         )
+        if learners.linearized:
+            diag = {**diag, **self._linearization_error(params, batch)}
         # Input statistics change between iterations only (rollout and update share them).
         params = learners.merge_inputs(params, traj.obs, traj.global_state, traj.valid)
         curriculum, done, success = ts.curriculum, traj.episode_done, traj.success
@@ -178,9 +184,39 @@ class MAPPO:
             value=value,
             valid=traj.valid,
             global_state=traj.global_state,
+            lin=traj.lin,
         )
         # (T, W, ...) -> (T * W, ...)
         return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+
+    def _linearization_error(self, params: dict, batch: Batch, n: int = 256) -> dict:
+        """How far the first-order MPC model is off after the update, on a fixed subsample of
+        ``n`` samples per agent (evenly spaced over the rollout): |mean_exact - mean_lin| in
+        units of the policy's std (RMS and max over valid samples and actions) and the mean KL
+        between the two Gaussians (same std)."""
+        learners = self.learners
+        size = batch.global_state.shape[0]
+        idx = jnp.linspace(0, size - 1, min(n, size)).astype(jnp.int32)
+        sub = jax.tree.map(lambda x: x[idx], batch)
+        errs, kls, masks = [], [], []
+        for name in learners.names:
+            if not learners.linearizes(name):
+                continue
+            exact = learners.act(params, name, sub.obs, sub.mpc_x0, sub.warm)
+            lin = learners.act(params, name, sub.obs, sub.mpc_x0, sub.warm, lin=sub.lin)
+            for agent in learners.groups[learners.names.index(name)]:
+                z = (exact[agent].mean - lin[agent].mean) * jnp.exp(-exact[agent].log_std)
+                errs.append(z)
+                kls.append(0.5 * jnp.sum(z**2, axis=-1))
+                masks.append(sub.valid[agent])
+        z, kl, mask = jnp.concatenate(errs), jnp.concatenate(kls), jnp.concatenate(masks)
+        m = mask[:, None].astype(z.dtype)
+        count = jnp.maximum(jnp.sum(m) * z.shape[-1], 1.0)
+        return {
+            "lin_err_rms": jnp.sqrt(jnp.sum(m * z**2) / count),
+            "lin_err_max": jnp.max(jnp.abs(z) * m),
+            "lin_kl": masked_mean(kl, mask),
+        }
 
     def _metrics(self, traj: Transition, diag: dict, level, curriculum) -> dict:
         done = traj.episode_done

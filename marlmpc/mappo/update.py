@@ -33,6 +33,7 @@ class Batch:
     value: dict  # V_old, in the critic's units
     valid: dict
     global_state: jax.Array
+    lin: dict = ()  # agent -> Linearization (linearized update) or ()
 
 
 def joint_loss(
@@ -44,7 +45,8 @@ def joint_loss(
     for group in learners.groups:
         name = "+".join(group)
         group_total = 0.0
-        outs = learners.act(params, name, batch.obs, batch.mpc_x0, batch.warm)
+        lin = batch.lin if learners.linearizes(name) else None
+        outs = learners.act(params, name, batch.obs, batch.mpc_x0, batch.warm, lin=lin)
         for index, agent in enumerate(group):
             out = outs[agent]
             logp = gaussian_log_prob(out.mean, out.log_std, batch.action[agent])

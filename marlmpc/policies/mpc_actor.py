@@ -25,6 +25,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from flax import struct
 
 from marlmpc.mpc import OCP, LSCost, SolverSettings, quadrotor_ocp, rover_ocp, solve
 from marlmpc.policies.actors import ActorOutput
@@ -36,6 +37,22 @@ from marlmpc.policies.mpc_cost import (
     with_overrides,
 )
 from marlmpc.policies.networks import mlp_apply, mlp_init
+
+
+@struct.dataclass
+class Linearization:
+    """First-order model of an MPC actor's mean around one call (B samples).
+
+    Attributes:
+        raw: (B, n_params) raw network outputs of that call.
+        mean: (B, act_dim) the Gaussian mean it gave (normalized first MPC control).
+        jac: (B, act_dim, n_params) d mean / d raw at that call's MPC solution.
+    """
+
+    raw: jax.Array
+    mean: jax.Array
+    jac: jax.Array
+
 
 # Output-layer gain of the untrained actor without a prior: an orthogonal matrix at this
 # gain has the output spread of PyTorch's default Linear initialization (uniform
@@ -126,10 +143,17 @@ class MPCActor:
             W_N=weight(s[:, L.w_index_N], states),
         )
 
-    def __call__(self, params: dict, obs: jax.Array, mpc_x0: jax.Array, warm: dict) -> ActorOutput:
-        """obs (B, obs_dim), mpc_x0 (B, nx), warm from ``cold_start`` or a previous call."""
-        x0 = mpc_x0.astype(obs.dtype)
-        cost = self.cost(mlp_apply(params["net"], obs), x0)
+    def outputs(self, params: dict, obs: jax.Array) -> jax.Array:
+        """Raw network outputs (B, n_params) of observations (B, obs_dim)."""
+        return mlp_apply(params["net"], obs)
+
+    def mean_of(
+        self, raw: jax.Array, mpc_x0: jax.Array, warm: dict
+    ) -> tuple[jax.Array, dict, jax.Array]:
+        """(mean (B, act_dim), next warm start, converged (B,)) of raw outputs (B, n_params)
+        at MPC states (B, nx): solve the MPC and normalize its first control."""
+        x0 = mpc_x0.astype(raw.dtype)
+        cost = self.cost(raw, x0)
         nx = self.ocp.nx
         u_ref = jnp.clip(cost.yref[..., nx:], self.ocp.u_lower, self.ocp.u_upper)
         init = jnp.where(warm["ok"][:, None, None], warm["u"].astype(x0.dtype), u_ref)
@@ -138,7 +162,43 @@ class MPCActor:
         hi = jnp.asarray(self.action_high, x0.dtype)
         mean = jnp.clip(2.0 * (sol.u[:, 0, :] - lo) / (hi - lo) - 1.0, -1.0, 1.0)
         warm_next = {"u": jax.lax.stop_gradient(sol.u), "ok": jnp.ones_like(warm["ok"])}
-        return ActorOutput(mean, params["log_std"], warm_next, sol.converged)
+        return mean, warm_next, sol.converged
+
+    def __call__(self, params: dict, obs: jax.Array, mpc_x0: jax.Array, warm: dict) -> ActorOutput:
+        """obs (B, obs_dim), mpc_x0 (B, nx), warm from ``cold_start`` or a previous call."""
+        mean, warm_next, converged = self.mean_of(self.outputs(params, obs), mpc_x0, warm)
+        return ActorOutput(mean, params["log_std"], warm_next, converged)
+
+    def act_with_sensitivity(
+        self, params: dict, obs: jax.Array, mpc_x0: jax.Array, warm: dict
+    ) -> tuple[ActorOutput, Linearization]:
+        """As ``__call__``, plus the first-order model of the mean in the raw outputs.
+
+        The sensitivity J = d mean / d raw (B, act_dim, n_params) comes from the MPC layer's
+        implicit gradients at this call's own solution: one backward pass per action
+        component (the forward solve is not repeated).
+        """
+        raw = jax.lax.stop_gradient(self.outputs(params, obs))
+
+        def mean_fn(r):
+            mean, warm_next, converged = self.mean_of(r, mpc_x0, warm)
+            return mean, (warm_next, converged)
+
+        mean, vjp, (warm_next, converged) = jax.vjp(mean_fn, raw, has_aux=True)
+        basis = jnp.eye(self.act_dim, dtype=mean.dtype)
+        rows = jax.vmap(lambda e: vjp(jnp.broadcast_to(e, mean.shape))[0])(basis)
+        lin = Linearization(raw=raw, mean=mean, jac=jnp.moveaxis(rows, 0, 1))
+        return ActorOutput(mean, params["log_std"], warm_next, converged), lin
+
+    def linearized(self, params: dict, obs: jax.Array, lin: Linearization) -> ActorOutput:
+        """The first-order actor: mean = clip(mean_old + J (raw(obs) - raw_old), -1, 1).
+
+        Exact (value and gradient) at the parameters that produced ``lin``; no MPC solve.
+        """
+        delta = self.outputs(params, obs) - lin.raw
+        mean = jnp.clip(lin.mean + jnp.einsum("bap,bp->ba", lin.jac, delta), -1.0, 1.0)
+        ones = jnp.ones(mean.shape[:1], bool)
+        return ActorOutput(mean, params["log_std"], (), ones)
 
 
 def make_mpc_actor(

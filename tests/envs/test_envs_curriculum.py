@@ -1,4 +1,4 @@
-"""Curriculum level tables, the success window and the advance/regress rule; randomization."""
+"""Curriculum level tables, the block rule (advance only at a block's end), randomization."""
 
 import jax
 import jax.numpy as jnp
@@ -7,6 +7,8 @@ import pytest
 
 from marlmpc.envs import curriculum as cur
 from marlmpc.envs.randomization import draw_physics
+
+update = jax.jit(cur.update_level, static_argnums=(1, 2, 3, 4))
 
 
 def test_level_params_picks_rows_under_jit():
@@ -19,39 +21,72 @@ def test_level_params_picks_rows_under_jit():
         cur.table_size({"a": jnp.zeros(3), "b": jnp.zeros(4)})
 
 
-def test_window_records_only_finished_episodes():
-    s = cur.init_curriculum(level=1, window=4)
-    done = jnp.array([True, False, True])
-    s = cur.record_episodes(s, done, jnp.array([True, True, False]))
-    assert int(s.count) == 2 and float(cur.success_rate(s)) == pytest.approx(0.5)
-    # Five more finish at once: only the last four stay in the window.
-    s = cur.record_episodes(s, jnp.ones(5, bool), jnp.array([False, True, True, True, True]))
-    assert int(s.count) == 7 and float(cur.success_rate(s)) == pytest.approx(1.0)
+def test_record_counts_world_steps_and_only_finished_episodes():
+    s = cur.init_curriculum(level=1)
+    assert (int(s.episodes), int(s.successes), int(s.steps)) == (0, 0, 0)
+    assert float(s.last_rate) == -1.0
+    s = cur.record_episodes(s, jnp.array([True, False, True]), jnp.array([True, True, False]))
+    # A success flag of a world whose episode did not end is not counted.
+    assert (int(s.episodes), int(s.successes), int(s.steps)) == (2, 1, 3)
+    assert float(cur.success_rate(s)) == pytest.approx(0.5)
+    s = cur.record_episodes(s, jnp.zeros(3, bool), jnp.ones(3, bool))
+    assert (int(s.episodes), int(s.successes), int(s.steps)) == (2, 1, 6)
+    assert float(cur.success_rate(cur.init_curriculum())) == 0.0  # no episode yet
 
 
-def test_advance_only_on_a_full_window_at_threshold():
-    update = jax.jit(cur.update_level, static_argnums=(1, 2, 3))
-    s = cur.init_curriculum(level=2, window=10)
-    s = cur.record_episodes(s, jnp.ones(9, bool), jnp.ones(9, bool))
-    s, change = update(s, 10, 0.7, None)
-    assert int(change) == 0 and int(s.level) == 2  # 9 of 10: window not full
-    s = cur.record_episodes(s, jnp.ones(1, bool), jnp.zeros(1, bool))
-    s, change = update(s, 10, 0.9, None)
-    assert int(change) == 1 and int(s.level) == 3 and int(s.count) == 0  # 0.9 >= 0.9
-    s = cur.record_episodes(s, jnp.ones(10, bool), jnp.array([True] * 6 + [False] * 4))
-    s, change = update(s, 10, 0.7, None)
-    assert int(change) == 0  # 0.6 < 0.7
-    s, change = update(s, 10, 0.7, 0.6)
-    assert int(change) == -1 and int(s.level) == 2  # regress at <= 0.6
-    top = cur.record_episodes(cur.init_curriculum(10, 2), jnp.ones(2, bool), jnp.ones(2, bool))
-    assert int(update(top, 10, 0.7, None)[0].level) == 10
+def test_level_changes_only_at_the_end_of_a_block_then_counters_reset():
+    block = 40
+    s = cur.init_curriculum(level=2)
+    # 36 world-steps, every episode a success: far above the threshold, but mid-block.
+    for _ in range(9):
+        s = cur.record_episodes(s, jnp.ones(4, bool), jnp.ones(4, bool))
+        s, change = update(s, 10, 0.7, block, None)
+        assert int(change) == 0 and int(s.level) == 2
+    assert (int(s.episodes), int(s.steps), float(s.last_rate)) == (36, 36, -1.0)
+    # The 10th call completes the block (40 >= 40): 37 / 40 = 0.925 >= 0.7 advances.
+    s = cur.record_episodes(s, jnp.ones(4, bool), jnp.array([True, False, False, False]))
+    s, change = update(s, 10, 0.7, block, None)
+    assert int(change) == 1 and int(s.level) == 3
+    assert (int(s.episodes), int(s.successes), int(s.steps)) == (0, 0, 0)
+    assert float(s.last_rate) == pytest.approx(37 / 40)
+    # Next block: exactly the threshold advances (0.5 >= 0.5), judged on this block alone.
+    s = cur.record_episodes(s, jnp.ones(block, bool), jnp.arange(block) % 2 == 0)
+    s, change = update(s, 10, 0.5, block, None)
+    assert int(change) == 1 and int(s.level) == 4 and float(s.last_rate) == 0.5
+
+
+def test_a_block_ends_even_without_episodes_and_a_low_rate_never_regresses_by_default():
+    block = 8
+    s = cur.init_curriculum(level=5)
+    s = cur.record_episodes(s, jnp.zeros(block, bool), jnp.zeros(block, bool))
+    s, change = update(s, 10, 0.7, block, None)
+    assert int(change) == 0 and int(s.level) == 5 and int(s.steps) == 0
+    assert float(s.last_rate) == 0.0
+    # 0 successes in a full block: no regression without a regress threshold ...
+    s = cur.record_episodes(s, jnp.ones(block, bool), jnp.zeros(block, bool))
+    s, change = update(s, 10, 0.7, block, None)
+    assert int(change) == 0 and int(s.level) == 5
+    # ... one level down with one, at the block's end only.
+    s = cur.record_episodes(s, jnp.ones(block - 1, bool), jnp.zeros(block - 1, bool))
+    s, change = update(s, 10, 0.7, block, 0.3)
+    assert int(change) == 0 and int(s.level) == 5 and int(s.steps) == block - 1
+    s = cur.record_episodes(s, jnp.ones(1, bool), jnp.ones(1, bool))  # 1 / 8 <= 0.3
+    s, change = update(s, 10, 0.7, block, 0.3)
+    assert int(change) == -1 and int(s.level) == 4 and int(s.steps) == 0
+
+
+def test_levels_stay_within_the_table():
+    top = cur.record_episodes(cur.init_curriculum(10), jnp.ones(4, bool), jnp.ones(4, bool))
+    s, change = update(top, 10, 0.7, 4, None)
+    assert int(change) == 0 and int(s.level) == 10 and int(s.steps) == 0
+    bottom = cur.record_episodes(cur.init_curriculum(1), jnp.ones(4, bool), jnp.zeros(4, bool))
+    s, change = update(bottom, 10, 0.7, 4, 0.3)
+    assert int(change) == 0 and int(s.level) == 1
 
 
 def test_bad_curriculum_arguments():
-    with pytest.raises(ValueError, match="window"):
-        cur.init_curriculum(1, 0)
     with pytest.raises(ValueError, match="1-based"):
-        cur.init_curriculum(0, 10)
+        cur.init_curriculum(0)
 
 
 def test_physics_draws_match_sigmas_and_zero_sigma_is_nominal():

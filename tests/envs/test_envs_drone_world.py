@@ -1,4 +1,5 @@
-"""DroneWorld: hover at per-drone masses, masked resets, readers, disturbances, bad input."""
+"""DroneWorld: hover at per-drone masses, masked resets, readers, persistent and white-noise
+disturbances, bad input."""
 
 import jax
 import jax.numpy as jnp
@@ -121,6 +122,36 @@ def test_disturbance_force_accelerates_as_f_over_m(world, step):
         data = step(data, cmd)
     expected = 5e-3 / world.nominal_mass * 0.2
     np.testing.assert_allclose(dw.velocity(data)[..., 0], expected, rtol=0.1)
+
+
+def test_white_noise_disturbance_is_drawn_at_every_physics_substep():
+    n = 256
+    world = dw.DroneWorld(n, 1)
+    pos = jnp.zeros((n, 1, 3)).at[..., 2].set(1.0)
+    data = world.reset(world.init_data(), jnp.ones(n, bool), pos)
+    cmd = jnp.zeros((n, 1, 4)).at[..., 3].set(world.nominal_mass * dw.GRAVITY)
+    step = jax.jit(world.step)
+    sigma = 5e-3
+    calm = step(data, cmd)
+    noisy = step(data, cmd, jax.random.key(0), sigma, 0.0)
+    # The last substep's draw is left in the state: per drone and axis N(0, sigma^2).
+    assert float(jnp.std(noisy.states.force)) == pytest.approx(sigma, rel=0.1)
+    np.testing.assert_allclose(noisy.states.torque, 0.0)
+    # Ten independent 2 ms impulses: dv std = sigma / m * h * sqrt(10) (a force held for the
+    # whole 20 ms step would give sqrt(10) times more).
+    dv = np.asarray(dw.velocity(noisy) - dw.velocity(calm))
+    h = 1.0 / world.sim_freq
+    want = sigma / world.nominal_mass * h * np.sqrt(world.n_substeps)
+    assert float(np.std(dv)) == pytest.approx(want, rel=0.15)
+    assert float(np.std(dv)) < 0.5 * sigma / world.nominal_mass * world.dt
+    # Same key, same noise; zero stds reproduce the undisturbed step.
+    again = step(data, cmd, jax.random.key(0), sigma, 0.0)
+    np.testing.assert_array_equal(dw.velocity(again), dw.velocity(noisy))
+    quiet = step(data, cmd, jax.random.key(0), 0.0, 0.0)
+    np.testing.assert_allclose(dw.velocity(quiet), dw.velocity(calm), atol=1e-7)
+    torqued = step(data, cmd, jax.random.key(1), 0.0, 50e-6)
+    assert float(jnp.std(torqued.states.torque)) == pytest.approx(50e-6, rel=0.1)
+    assert float(jnp.abs(dw.body_rates(torqued)).max()) > 1e-3
 
 
 def test_ground_check_and_freeze(world):

@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from marlmpc.envs.landing.config import LandingConfig
+from marlmpc.envs.landing.config import LEVELS, LandingConfig
 from marlmpc.envs.landing.events import landing_events
 from marlmpc.envs.landing.observations import (
     LandingFrame,
@@ -52,11 +52,18 @@ def frame(
     )
 
 
-def events_of(f, at_edge=False):
-    return landing_events(f, jnp.asarray([at_edge]), CFG)
+def events_of(f, at_edge=False, level=1):
+    k = level - 1
+    return landing_events(
+        f,
+        jnp.asarray([at_edge]),
+        CFG,
+        LEVELS.landing_zone_radius[k],
+        LEVELS.landing_max_descent_speed[k],
+    )
 
 
-def terms_of(f, prev_dxy, prev_dz, ev, dcmd=None, dprev=None, rcmd=None, rprev=None):
+def terms_of(f, prev_dxy, prev_dz, ev, dcmd=None, dprev=None, rcmd=None, rprev=None, level=1):
     dcmd = np.zeros(4) if dcmd is None else dcmd
     dprev = np.zeros(4) if dprev is None else dprev
     rcmd = np.zeros(3) if rcmd is None else rcmd
@@ -65,8 +72,9 @@ def terms_of(f, prev_dxy, prev_dz, ev, dcmd=None, dprev=None, rcmd=None, rprev=N
     def arr(x):
         return jnp.asarray(np.asarray(x, np.float32)[None])
 
+    zone = LEVELS.landing_zone_radius[level - 1]
     return reward_terms(
-        f, arr(prev_dxy), arr(prev_dz), ev, arr(dcmd), arr(dprev), arr(rcmd), arr(rprev), CFG
+        f, arr(prev_dxy), arr(prev_dz), ev, arr(dcmd), arr(dprev), arr(rcmd), arr(rprev), CFG, zone
     )
 
 
@@ -76,40 +84,100 @@ def flags(ev):
     }
 
 
+def test_published_geometry_and_thresholds():
+    assert (CFG.pad_height, CFG.pad_radius, CFG.contact_height) == (0.216, 0.127, 0.03)
+    assert CFG.crash_height == pytest.approx(0.1065) and CFG.arena_half_size == 7.5
+    assert (CFG.landing_max_rel_xy_speed, CFG.landing_max_tilt) == (0.1, 0.05)
+    np.testing.assert_allclose(LEVELS.landing_zone_radius, [0.10, 0.09, 0.08, 0.07, 0.06, 0.05])
+    np.testing.assert_allclose(LEVELS.landing_max_descent_speed, [0.08] * 4 + [0.05] * 2)
+
+
 def test_soft_landing_at_pad_centre_pays_bonus_with_precision():
     rover = (1.0, -2.0)
-    f = frame(pos=(1.0, -2.0, H + 0.05), vel=(0.0, 0.0, -0.2), rover_pos=rover)
+    f = frame(pos=(1.0, -2.0, H + 0.02), vel=(0.0, 0.0, -0.05), rover_pos=rover)
     ev = events_of(f)
     assert flags(ev) == {"pad_contact": True, "landed": True, "crashed": False, "oob": False}
-    terms = terms_of(f, 0.0, 0.07, ev)
-    assert float(terms["landing_bonus"][0]) == pytest.approx(100.0 - 2.0 * 0.2 + 10.0, rel=1e-5)
+    terms = terms_of(f, 0.0, 0.03, ev)
+    assert float(terms["landing_bonus"][0]) == pytest.approx(100.0 - 2.0 * 0.05 + 10.0, rel=1e-5)
     assert float(terms["crash"][0]) == 0.0
     drone, rover_r = agent_rewards(terms)
     assert float(drone[0]) > 100.0 and float(rover_r[0]) > 100.0
 
 
-def test_landing_on_a_moving_rover_uses_relative_velocity_and_offset():
+def test_landing_on_a_moving_rover_uses_relative_velocity_and_the_level_zone():
     # Rover heading +90 deg driving 0.5 m/s forward: world velocity (0, 0.5).
     f = frame(
-        pos=(0.03, 0.0, H + 0.06),
-        vel=(0.05, 0.45, -0.2),
+        pos=(0.03, 0.0, H + 0.02),
+        vel=(0.05, 0.45, -0.04),
         heading=np.pi / 2,
         rover_vel=(0.5, 0.0, 0.0),
     )
-    ev = events_of(f)
-    assert bool(ev.landed[0])
-    v_rel = np.linalg.norm([0.05, -0.05, -0.2])
-    want = 100.0 - 2.0 * v_rel + 10.0 * (1.0 - 0.03 / 0.07)
-    assert float(terms_of(f, 0.0, 0.0, ev)["landing_bonus"][0]) == pytest.approx(want, rel=1e-5)
+    v_rel = np.linalg.norm([0.05, -0.05, -0.04])
+    for level, zone in ((1, 0.10), (4, 0.07)):
+        ev = events_of(f, level=level)
+        assert bool(ev.landed[0]), level
+        want = 100.0 - 2.0 * v_rel + 10.0 * (1.0 - 0.03 / zone)
+        got = float(terms_of(f, 0.0, 0.0, ev, level=level)["landing_bonus"][0])
+        assert got == pytest.approx(want, rel=1e-5), level
+
+
+GOOD = dict(pos=(0.0, 0.0, H + 0.02), vel=(0.0, 0.0, -0.03))
+
+
+def touchdown(level, **change):
+    """Events of a touchdown at ``level`` that meets every criterion except ``change``."""
+    kwargs = dict(GOOD) | change
+    return flags(events_of(frame(**kwargs), level=level))
+
+
+@pytest.mark.parametrize("level", range(1, 7))
+def test_success_criteria_thresholds_at_every_level(level):
+    zone = float(LEVELS.landing_zone_radius[level - 1])
+    sink = float(LEVELS.landing_max_descent_speed[level - 1])
+    z = H + 0.02
+    landed = {"pad_contact": True, "landed": True, "crashed": False, "oob": False}
+    crashed = {"pad_contact": True, "landed": False, "crashed": True, "oob": False}
+    assert touchdown(level) == landed
+    # Landing zone radius of the level (inside the 0.127 m pad either way).
+    assert touchdown(level, pos=(zone - 0.004, 0.0, z)) == landed
+    assert touchdown(level, pos=(0.0, zone + 0.004, z)) == crashed
+    # Sink rate below the level's tolerance, and not rising.
+    assert touchdown(level, vel=(0.0, 0.0, -(sink - 0.004))) == landed
+    assert touchdown(level, vel=(0.0, 0.0, -(sink + 0.004))) == crashed
+    assert touchdown(level, vel=(0.0, 0.0, 0.0)) == landed
+    assert touchdown(level, vel=(0.0, 0.0, 0.01)) == crashed
+    # Horizontal speed relative to the pad below 0.1 m/s.
+    assert touchdown(level, vel=(0.06, 0.07, -0.03)) == landed  # 0.092
+    assert touchdown(level, vel=(0.08, 0.07, -0.03)) == crashed  # 0.106
+    # |roll| and |pitch| below 0.05 rad; yaw is free.
+    assert touchdown(level, rpy=(0.045, -0.045, 1.0)) == landed
+    assert touchdown(level, rpy=(0.055, 0.0, 0.0)) == crashed
+    assert touchdown(level, rpy=(0.0, -0.055, 0.0)) == crashed
+
+
+def test_pad_contact_height_and_the_crash_height():
+    # 3 cm above the pad surface is contact; higher is flight.
+    assert touchdown(1, pos=(0.0, 0.0, H + 0.029), vel=(0.5, 0.0, 0.0))["crashed"]
+    assert touchdown(1, pos=(0.0, 0.0, H + 0.031), vel=(0.5, 0.0, 0.0)) == {
+        "pad_contact": False,
+        "landed": False,
+        "crashed": False,
+        "oob": False,
+    }
+    # Under the pad surface (inside the rover) is a crash, however gentle.
+    assert touchdown(1, pos=(0.0, 0.0, H - 0.01))["crashed"]
+    # Beside the rover: below 0.1065 m anywhere is a crash, above it nothing happens.
+    assert touchdown(1, pos=(1.0, 0.0, 0.10))["crashed"]
+    assert not any(touchdown(1, pos=(1.0, 0.0, 0.11)).values())
 
 
 @pytest.mark.parametrize(
     "why, kwargs",
     [
-        ("fast touchdown", dict(pos=(0.0, 0.0, H + 0.05), vel=(0.0, 0.0, -1.0))),
-        ("outside the zone", dict(pos=(0.10, 0.0, H + 0.05), vel=(0.0, 0.0, -0.2))),
-        ("sliding", dict(pos=(0.0, 0.0, H + 0.05), vel=(0.5, 0.0, -0.2))),
-        ("tilted", dict(pos=(0.0, 0.0, H + 0.05), vel=(0.0, 0.0, -0.2), rpy=(0.4, 0.0, 0.0))),
+        ("fast touchdown", dict(pos=(0.0, 0.0, H + 0.02), vel=(0.0, 0.0, -1.0))),
+        ("outside the zone", dict(pos=(0.11, 0.0, H + 0.02), vel=(0.0, 0.0, -0.03))),
+        ("sliding", dict(pos=(0.0, 0.0, H + 0.02), vel=(0.5, 0.0, -0.03))),
+        ("tilted", dict(pos=(0.0, 0.0, H + 0.02), vel=(0.0, 0.0, -0.03), rpy=(0.4, 0.0, 0.0))),
         ("under the pad", dict(pos=(0.0, 0.0, 0.5 * H), vel=(0.0, 0.0, 0.0))),
         ("ground beside the rover", dict(pos=(1.0, 0.0, 0.05), vel=(0.0, 0.0, -0.2))),
     ],
@@ -130,11 +198,12 @@ def test_drone_beside_the_pad_at_pad_height_is_not_a_landing():
 
 
 def test_leaving_the_arena_is_out_of_bounds():
-    for pos in [(CFG.arena_half_size + 0.1, 0.0, 1.0), (0.0, -6.5, 1.0), (0.0, 0.0, 3.2)]:
+    for pos in [(CFG.arena_half_size + 0.1, 0.0, 1.0), (0.0, -7.6, 1.0), (0.0, 0.0, 3.2)]:
         f = frame(pos=pos, rover_pos=(0.0, 0.0))
         ev = events_of(f)
         assert flags(ev)["oob"] and not flags(ev)["crashed"], pos
         assert float(terms_of(f, 0.0, 0.0, ev)["boundary"][0]) == -50.0
+    assert not flags(events_of(frame(pos=(7.4, -7.4, 1.0))))["oob"]
 
 
 def test_every_reward_term_matches_a_hand_computation():
@@ -151,8 +220,8 @@ def test_every_reward_term_matches_a_hand_computation():
         prev_dxy=0.35,
         prev_dz=0.7,
         ev=ev,
-        # Smoothness acts on normalized actions (drone [roll, pitch, yaw, thrust], rover
-        # [vx, vy, omega], each in [-1, 1]).
+        # Smoothness acts on physical commands: drone [roll, pitch, yaw (rad), thrust (N)],
+        # rover [vx, vy (m/s), omega (rad/s)].
         dcmd=[0.1, 0.0, -0.2, 0.45],
         dprev=[0.0, 0.0, 0.0, 0.40],
         rcmd=[0.2, -0.1, 0.4],
@@ -232,9 +301,11 @@ def test_observation_slices_match_the_paper():
 
 
 def test_config_rejects_bad_values():
-    with pytest.raises(ValueError, match="landing_zone_radius"):
-        LandingConfig(landing_zone_radius=0.5, pad_radius=0.15)
+    with pytest.raises(ValueError, match="landing zone radii exceed pad_radius"):
+        LandingConfig(pad_radius=0.08)  # level 1's zone is 0.10 m
     with pytest.raises(ValueError, match="level"):
         LandingConfig(level=7)
     with pytest.raises(ValueError, match="pad_radius"):
         LandingConfig(pad_radius=0.0)
+    with pytest.raises(ValueError, match="drone_thrust_range"):
+        LandingConfig(drone_thrust_range=(0.5, 0.1))

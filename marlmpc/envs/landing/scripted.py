@@ -19,8 +19,9 @@ import jax
 import jax.numpy as jnp
 from crazyflow.dynamics import load_params
 
+from marlmpc.envs import drone_world as dw
 from marlmpc.envs.drone_world import GRAVITY
-from marlmpc.envs.landing import LandingEnv, LandingState
+from marlmpc.envs.landing.env import LandingEnv, LandingState
 
 Array = jax.Array
 
@@ -51,6 +52,7 @@ class ScriptedLanding:
 
     kp_xy: float = 3.0
     kd_xy: float = 3.0
+    approach_speed: float = 1.0
     max_xy_acc: float = 4.0
     max_tilt: float = 0.4
     align_radius: float = 0.04
@@ -64,6 +66,7 @@ class ScriptedLanding:
     rover_path: str = "still"
     rover_speed: float = 1.0
     rover_yaw_rate: float = 0.5
+    true_mass: bool = True
 
     def __post_init__(self) -> None:
         if self.rover_path not in ("still", "circle"):
@@ -86,7 +89,11 @@ def scripted_actions(
         drag = -float(load_params("first_principles", env.cfg.drone)["drag_matrix"][0][0])
         drag /= env.cfg.drone_mass
     drag_ff = drag * f.drone_vel[:, :2]
-    acc_xy = ctrl.kp_xy * err + ctrl.kd_xy * rel_v + rover_acc + drag_ff
+    # kp err + kd rel_v, with the closing speed the position error asks for capped.
+    closing = (ctrl.kp_xy / ctrl.kd_xy) * err
+    speed = jnp.linalg.norm(closing, axis=-1, keepdims=True)
+    closing = closing * jnp.minimum(1.0, ctrl.approach_speed / jnp.maximum(speed, 1e-9))
+    acc_xy = ctrl.kd_xy * (closing + rel_v) + rover_acc + drag_ff
     norm = jnp.linalg.norm(acc_xy, axis=-1, keepdims=True)
     acc_xy = acc_xy * jnp.minimum(1.0, ctrl.max_xy_acc / jnp.maximum(norm, 1e-9))
 
@@ -108,7 +115,7 @@ def scripted_actions(
     total = jnp.sqrt(ax**2 + ay**2 + az**2)
     roll = jnp.clip(jnp.arcsin(-ay / total), -ctrl.max_tilt, ctrl.max_tilt)
     pitch = jnp.clip(jnp.arctan2(ax, az), -ctrl.max_tilt, ctrl.max_tilt)
-    thrust = env.cfg.drone_mass * total
+    thrust = (dw.mass(state.sim)[:, 0] if ctrl.true_mass else env.cfg.drone_mass) * total
     cmd = jnp.stack([roll, pitch, jnp.zeros(n), thrust], axis=-1)
 
     if ctrl.rover_path == "circle":

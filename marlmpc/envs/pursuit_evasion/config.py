@@ -115,7 +115,8 @@ class PursuitEvasionConfig:
     spawn_margin: float = 0.1
     """Margin (m) of the spawn check."""
     spawn_tries: int = 8
-    """Candidate spawns drawn per world by the spawn check; if none passes, the nominal one."""
+    """Candidate spawns drawn per world in each round of the spawn check (rounds repeat until
+    every world has a passing one; see ``env.SPAWN_ROUNDS``)."""
     geofence_low: Vec3 = (-5.0, -5.0, 0.5)
     """Lower corner of the geofence box in m: an evader below its floor hit the ground, one
     outside any other side left the geofence; both die."""

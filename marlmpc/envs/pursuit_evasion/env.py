@@ -65,6 +65,13 @@ STATE_LAYOUT: dict[str, slice] = {
 STATE_DIM = 80
 INITIAL_LOG_STD = (-0.5, -0.5, -1.0, -1.3)
 """Published initial log-std of the evaders' [roll, pitch, yaw, thrust] actions."""
+SPAWN_ROUNDS = 64
+"""Most rounds of ``spawn_tries`` candidates the spawn check draws before it falls back to the
+nominal spawn."""
+SPAWN_PROBES = 4096
+MIN_SPAWN_PASS_RATE = 0.01
+"""With ``spawn_check``, the env refuses spawn boxes whose candidates pass less often than
+this (of ``SPAWN_PROBES`` draws) at some level."""
 
 
 @struct.dataclass
@@ -140,7 +147,7 @@ class PursuitEvasionEnv:
         )
         self._nominal = jnp.asarray(cfg.evader_spawn + cfg.pursuer_spawn, jnp.float32)
         if cfg.spawn_check:
-            self._check_nominal_spawn()
+            self._check_spawn_boxes()
 
     @property
     def obs_dim(self) -> dict[str, int]:
@@ -289,29 +296,54 @@ class PursuitEvasionEnv:
     # ------------------------------------------------------------------ resets
     def spawn_positions(self, key: Array, level: Array) -> Array:
         """(N, 4, 3) start positions at ``level``: uniform boxes around the nominal positions
-        (evaders: +-evader_spawn on every axis, pursuers: +-pursuer_spawn_xy/z). With
-        ``spawn_check``, the first of ``spawn_tries`` candidates that passes :meth:`spawn_ok`
-        (else the nominal spawn); without it (the published runs) the first candidate."""
+        (evaders: +-evader_spawn on every axis, pursuers: +-pursuer_spawn_xy/z). Without
+        ``spawn_check`` (the published runs) one draw. With it, rounds of ``spawn_tries``
+        candidates per world until each world has one that passes :meth:`spawn_ok` (the
+        first passing one; after ``SPAWN_ROUNDS`` rounds the nominal spawn)."""
         cfg, n = self.cfg, self.n_worlds
-        row = level_params(self.levels, level)
-        half = jnp.stack(
-            [jnp.full((3,), row.evader_spawn)] * 2
-            + [jnp.stack([row.pursuer_spawn_xy, row.pursuer_spawn_xy, row.pursuer_spawn_z])] * 2
-        )  # (4, 3)
-        tries = cfg.spawn_tries if cfg.spawn_check else 1
-        noise = jax.random.uniform(key, (tries, n, 4, 3), minval=-1.0, maxval=1.0)
-        candidates = self._nominal + noise * half
+        half = self.spawn_half_widths(level)
+
+        def draw(k: Array, tries: int) -> Array:
+            noise = jax.random.uniform(k, (tries, n, 4, 3), minval=-1.0, maxval=1.0)
+            return self._nominal + noise * half
+
         if not cfg.spawn_check:
-            return candidates[0]
-        ok = jax.vmap(lambda p: self.spawn_ok(p, level))(candidates)  # (tries, N)
-        first = jnp.argmax(ok, axis=0)
-        chosen = jnp.take_along_axis(candidates, first[None, :, None, None], axis=0)[0]
-        return jnp.where(ok.any(axis=0)[:, None, None], chosen, self._nominal)
+            return draw(key, 1)[0]
+
+        # At level 1 the nominal pursuers (0.5 m apart) sit right at d_pp = 0.5 m: only
+        # about one candidate in six clears d_pp + margin, so one round of tries is not
+        # enough, and the nominal spawn is no safe fallback.
+        def one_round(carry):
+            i, k, pos, found = carry
+            k, sub = jax.random.split(k)
+            candidates = draw(sub, cfg.spawn_tries)
+            ok = jax.vmap(lambda p: self.spawn_ok(p, level))(candidates)  # (tries, N)
+            first = jnp.argmax(ok, axis=0)
+            chosen = jnp.take_along_axis(candidates, first[None, :, None, None], axis=0)[0]
+            take = ok.any(axis=0) & ~found
+            return i + 1, k, jnp.where(take[:, None, None], chosen, pos), found | take
+
+        start = (
+            jnp.asarray(0),
+            key,
+            jnp.broadcast_to(self._nominal, (n, 4, 3)),
+            jnp.zeros((n,), bool),
+        )
+        _, _, pos, _ = jax.lax.while_loop(
+            lambda c: (c[0] < SPAWN_ROUNDS) & ~c[3].all(), one_round, start
+        )
+        return pos
+
+    def spawn_half_widths(self, level: Array) -> Array:
+        """(4, 3) half-widths (m) of the spawn boxes of e0, e1, p0, p1 at ``level``."""
+        row = level_params(self.levels, level)
+        pursuer = jnp.stack([row.pursuer_spawn_xy, row.pursuer_spawn_xy, row.pursuer_spawn_z])
+        return jnp.stack([jnp.full((3,), row.evader_spawn)] * 2 + [pursuer] * 2)
 
     def spawn_ok(self, pos: Array, level: Array) -> Array:
         """(N,) bool: teammates at least collision distance + margin apart, evaders and pursuers
-        farther apart than capture distance + margin, everyone inside the geofence and above
-        the ground radius + margin."""
+        farther apart than capture distance + margin, everyone inside the geofence and at least
+        margin above its floor."""
         cfg = self.cfg
         row = level_params(self.levels, level)
         margin = cfg.spawn_margin
@@ -366,11 +398,17 @@ class PursuitEvasionEnv:
             level=level,
         )
 
-    def _check_nominal_spawn(self) -> None:
+    def _check_spawn_boxes(self) -> None:
+        """Raise unless, at every level, some candidates of the spawn boxes pass the check
+        (e.g. evaders placed closer than d_ee + margin in a box of zero size never do)."""
+        key = jax.random.key(0)
         for level in range(1, self.n_levels + 1):
-            ok = self.spawn_ok(jnp.broadcast_to(self._nominal, (1, 4, 3)), jnp.asarray(level))
-            if not bool(ok[0]):
+            half = self.spawn_half_widths(jnp.asarray(level))
+            noise = jax.random.uniform(key, (SPAWN_PROBES, 4, 3), minval=-1.0, maxval=1.0)
+            rate = float(self.spawn_ok(self._nominal + noise * half, jnp.asarray(level)).mean())
+            if rate < MIN_SPAWN_PASS_RATE:
                 raise ValueError(
-                    f"nominal spawn {self._nominal.tolist()} fails the spawn check at level"
-                    f" {level} (collision distances plus spawn_margin, geofence)"
+                    f"spawns around {self._nominal.tolist()} pass the spawn check at level"
+                    f" {level} in {rate:.1%} of {SPAWN_PROBES} draws (collision distances plus"
+                    " spawn_margin, geofence); move the nominal spawns apart"
                 )

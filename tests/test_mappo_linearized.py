@@ -1,0 +1,70 @@
+"""The linearized PPO update for MPC actors: exact at the rollout's parameters."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from toy_env import ToyEnv, toy_config
+
+from marlmpc.mappo.rollout import rollout
+from marlmpc.mappo.trainer import MAPPO
+from marlmpc.mappo.update import Batch, joint_loss
+
+
+def _algos():
+    env = ToyEnv(n_worlds=8)
+    small = {"mpc_iterations": 12, "hidden": [16, 16]}
+    lin = MAPPO(env, toy_config("mpc", actor=small, ppo={"mpc_update": "linearized"}))
+    res = MAPPO(env, toy_config("mpc", actor=small, ppo={"mpc_update": "resolve"}))
+    return env, lin, res
+
+
+@pytest.mark.integration
+def test_linearized_loss_and_gradient_equal_the_resolved_ones_at_the_rollout_parameters():
+    env, lin, res = _algos()
+    ts = lin.init()
+    scales = {n: (s.mean, s.std) for n, s in ts.value_stats.items()}
+    _, traj = rollout(env, lin.learners, ts.params, scales, ts.carry, jax.random.key(3), 8)
+    rng = np.random.default_rng(0)
+    agents = env.agents
+    batch = Batch(
+        obs=traj.obs,
+        mpc_x0=traj.mpc_x0,
+        warm=traj.warm,
+        action=traj.action,
+        log_prob=traj.log_prob,
+        advantage={a: jnp.asarray(rng.normal(size=(8, 8)), jnp.float32) for a in agents},
+        returns={a: jnp.asarray(rng.normal(size=(8, 8)), jnp.float32) for a in agents},
+        value=traj.value,
+        valid=traj.valid,
+        global_state=traj.global_state,
+        lin=traj.lin,
+    )
+    batch = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+    grad = jax.value_and_grad(joint_loss, has_aux=True)
+    (loss_l, diag_l), g_l = jax.jit(lambda p, b: grad(p, b, lin.learners, lin.config.ppo))(
+        ts.params, batch
+    )
+    (loss_r, diag_r), g_r = jax.jit(lambda p, b: grad(p, b, res.learners, res.config.ppo))(
+        ts.params, batch
+    )
+    # Ratio 1 at the old parameters on both paths: the stored log-probs are reproduced.
+    assert abs(float(diag_l["approx_kl"])) < 1e-6 and abs(float(diag_r["approx_kl"])) < 1e-5
+    assert float(loss_l) == pytest.approx(float(loss_r), rel=1e-4, abs=1e-5)
+    for name in lin.learners.names:
+        for a, b in zip(jax.tree.leaves(g_l[name]), jax.tree.leaves(g_r[name]), strict=True):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-3, atol=1e-5)
+    # The MPC groups' actor gradients are not trivially zero.
+    mpc = [n for n in lin.learners.names if lin.learners.linearizes(n)]
+    assert mpc and float(jnp.abs(g_l[mpc[0]]["actor"]["net"]["layers"][0]["w"]).max()) > 1e-6
+
+
+@pytest.mark.integration
+def test_linearized_training_logs_the_linearization_error():
+    _, lin, _ = _algos()
+    ts = lin.init()
+    ts, m = lin.iteration(ts)
+    m = jax.device_get(m)
+    for key in ("lin_err_rms", "lin_err_max", "lin_kl"):
+        assert np.isfinite(float(m[key])) and float(m[key]) >= 0.0, key
+    assert float(m["lin_err_max"]) >= float(m["lin_err_rms"])

@@ -1,11 +1,14 @@
 """Evaluation episodes with scripted controllers of known outcome, and the result tables."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from marlmpc.envs import make
+from marlmpc.envs.landing.config import LEVELS
 from marlmpc.envs.landing.scripted import scripted_actions
+from marlmpc.envs.pursuit_evasion.rules import apply_death_rules, reward_terms
 from marlmpc.eval.episodes import Controller, constant_controller, episode_runner
 from marlmpc.eval.evaluate import outcome_table, run_episodes
 from marlmpc.eval.outcomes import (
@@ -16,14 +19,22 @@ from marlmpc.eval.outcomes import (
 )
 
 
-def test_hovering_evaders_are_all_captured():
-    env = make("pursuit_evasion", n_worlds=4, level=1, randomize=False)
-    hover = constant_controller({a: (0.0, 0.0, 0.0, env.hover_action) for a in env.agents})
+def test_hovering_evaders_are_all_captured_by_untangled_pursuers():
+    # Checked spawns and pursuer i on evader i: the pursuers never cross or start entangled.
+    env = make(
+        "pursuit_evasion",
+        n_worlds=4,
+        level=1,
+        randomize=False,
+        spawn_check=True,
+        random_targets=False,
+    )
+    hover = constant_controller({a: (0.0, 0.0, 0.0, 0.0) for a in env.agents})
     res = run_episodes(env, "pursuit_evasion", hover, seed=0, trace=True)
     table = outcome_table("pursuit_evasion", res)
     assert table["episodes"] == 4
     assert table["pursuer_win_rate"] == 1.0 and table["evader_win"] == 0
-    assert table["timeout"] == 0
+    assert table["timeout"] == 0 and table["free_win"] == 0
     assert table["captures"] == 8  # both evaders of every world
     assert table["pursuer_collisions"] == 0 and table["boundary"] == 0
     # Hovering evaders stay where they spawned (within 5 cm) until they are caught.
@@ -36,6 +47,18 @@ def test_hovering_evaders_are_all_captured():
     assert outcome_table("pursuit_evasion", fast) == table
 
 
+def test_published_spawns_give_free_wins_and_pursuer_collisions_count_two_drones():
+    env = make("pursuit_evasion", n_worlds=16, level=1, randomize=False)
+    hover = constant_controller({a: (0.0, 0.0, 0.0, 0.0) for a in env.agents})
+    table = outcome_table("pursuit_evasion", run_episodes(env, "pursuit_evasion", hover, seed=0))
+    assert table["timeout"] == 0
+    assert table["evader_win"] + table["pursuer_win"] == 16
+    # Hovering evaders win only when the two pursuers collide: two drones per such episode.
+    assert table["pursuer_collisions"] == 2 * table["evader_win"] > 0
+    assert 0 < table["free_win"] <= table["evader_win"]
+    assert table["captures"] >= 2 * table["pursuer_win"]
+
+
 def test_scripted_landing_controller_lands_every_trial():
     env = make("rover_landing", n_worlds=4, level=1, randomize=False)
     ctrl = Controller(lambda p, obs, state, m: (scripted_actions(env, state), m), lambda n: ())
@@ -44,30 +67,40 @@ def test_scripted_landing_controller_lands_every_trial():
     assert table["landing_rate"] == 1.0 and table["crashed"] == 0 and table["timeout"] == 0
     d = np.hypot([t["dx"] for t in table["trials"]], [t["dy"] for t in table["trials"]])
     np.testing.assert_allclose(d, [t["d"] for t in table["trials"]], atol=1e-5)
-    assert max(d) <= env.cfg.landing_zone_radius
+    assert max(d) <= float(LEVELS.landing_zone_radius[0])
     assert "(Success Rate: 4/4, 100%" in format_landing_table("scripted", table)
 
 
-def test_pursuit_counts_are_recovered_exactly_from_the_reward_terms():
+def test_pursuit_counts_are_recovered_exactly_from_the_rules_reward_terms():
     env = make("pursuit_evasion", n_worlds=3)
     cfg = env.cfg
-    per = lambda coef, counts: jnp.asarray(counts, jnp.float32) * coef / cfg.n_pairs  # noqa: E731
+    d_pe, d_ee = 0.2, 0.3
+    pos = np.tile(
+        [[1.0, -0.5, 1.0], [1.0, 0.5, 1.0], [-1.0, -0.5, 1.0], [-1.0, 0.5, 1.0]], (3, 1, 1)
+    )
+    pos[0, 2] = pos[0, 0] + [0.1, 0, 0]  # world 0: both evaders captured
+    pos[0, 3] = pos[0, 1] + [0.1, 0, 0]
+    pos[1, 1] = pos[1, 0] + [0.1, 0, 0]  # world 1: the evaders collide
+    pos[2, 3] = pos[2, 2] + [0.0, 0.1, 0]  # world 2: the pursuers collide, evader 1 too high
+    pos[2, 1, 2] = 2.5
+    pos = jnp.asarray(pos, jnp.float32)
+    alive = jnp.ones((3, 4), bool)
+    deaths = apply_death_rules(cfg, pos, alive, d_pe, d_ee)
+    cmd = jnp.zeros((3, 2, 4))
+    terms = reward_terms(cfg, deaths, alive, pos, jnp.zeros((3, 4, 3)), cmd[..., :3], cmd, cmd)
     infos = {
-        "reward_terms": {
-            "capture": per(cfg.capture_reward, [2, 0, 1]),
-            "evader_collision": per(cfg.evader_collision_reward, [0, 2, 0]),
-            "pursuer_collision": per(cfg.pursuer_collision_reward, [0, 0, 2]),
-            "boundary": per(cfg.boundary_reward, [0, 0, 1]),
-        },
+        "reward_terms": terms,
         "evader_win": jnp.array([False, False, True]),
+        "free_win": jnp.array([False, False, True]),
         "pursuer_win": jnp.array([True, True, False]),
         "truncated": jnp.zeros(3, bool),
-        "episode_length": jnp.array([5, 6, 7]),
+        "episode_length": jnp.array([5, 6, 1]),
         "episode_return": {"evader_0": jnp.zeros(3)},
     }
     sums, finals = pursuit_summary(env, infos)
-    assert sums["captures"].tolist() == [2, 0, 1]
-    assert sums["evader_collisions"].tolist() == [0, 2, 0]
+    sums = jax.tree.map(np.asarray, sums)
+    assert sums["captures"].tolist() == [2, 0, 0]
+    assert sums["evader_collisions"].tolist() == [0, 2, 0]  # drones, from one pair
     assert sums["pursuer_collisions"].tolist() == [0, 0, 2]
     assert sums["boundary"].tolist() == [0, 0, 1]
     assert finals["evader_win"].tolist() == [False, False, True]

@@ -39,7 +39,9 @@ def test_masses_reach_the_simulator_and_a_heavier_evader_sinks_at_hover_thrust()
     np.testing.assert_allclose(dw.mass(heavy.sim)[:, 2:], env.cfg.nominal_mass, rtol=1e-6)
     np.testing.assert_array_equal(dw.position(heavy.sim), dw.position(state.sim))
 
-    hover = constant_controller({a: (0.0, 0.0, 0.0, env.hover_action) for a in env.agents})
+    # Zero normalized action: level attitude and the nominal hover thrust m g (the box centre).
+    np.testing.assert_allclose(env.evader_command(jnp.zeros(4))[3], 0.0406 * dw.GRAVITY, rtol=1e-6)
+    hover = constant_controller({a: (0.0, 0.0, 0.0, 0.0) for a in env.agents})
     run = sweep_runner(env, hover, steps=25, trace=lambda s: dw.position(s.sim))
     res = jax.device_get(run(None, jax.random.key(0), masses))
     dz = np.asarray(res.trace[-1, :, :2, 2] - res.trace[0, :, :2, 2])  # (world, evader), 0.5 s

@@ -54,10 +54,12 @@ class Linearization:
     jac: jax.Array
 
 
-# Output-layer gain of the untrained actor without a prior: an orthogonal matrix at this
-# gain has the output spread of PyTorch's default Linear initialization (uniform
-# +-1/sqrt(fan_in), std 1/sqrt(3 fan_in)), the authors' last layer.
-DEFAULT_OUT_GAIN = 1.0 / np.sqrt(3.0)
+# Output-layer gain of the untrained actor without a prior: small, so that every cost
+# parameter starts near the middle of its range (the quadrotor then hovers). At the output
+# spread of the authors' PyTorch initialization the untrained evader's commands started
+# saturated (roll at the box in 55-100 % of states, zero gradient there) and a run from
+# that start did not raise its win rate in 20 iterations (docs/fidelity.md).
+DEFAULT_OUT_GAIN = 0.01
 # Named groups of cost components (indices into y = [x, u]) per MPC model.
 COST_GROUPS = {
     model: {name: g.components for name, g in DEFAULT_COSTS[model].items()}

@@ -1,13 +1,14 @@
 """A scripted landing controller: the feasibility baseline of the landing env.
 
-Drone: PD on the horizontal pad error with the rover's velocity, its (circular-motion)
-acceleration and the drone's own linear drag fed forward; it holds its altitude until it
-is over the pad centre and matches the pad's velocity, then sinks at a speed that shrinks
-near the pad. The desired acceleration becomes an attitude command (yaw held at 0) and a
-collective thrust for the nominal mass. Rover: stands still, or drives the scripted path
-"circle" (constant forward command and yaw rate). The controller reads the env state (it
-is a baseline, not an agent: it uses the rover's true velocity) and returns normalized
-actions for ``env.step``.
+Drone: PD on the horizontal pad error (closing speed capped) with the rover's velocity, its
+(circular-motion) acceleration and the drone's own linear drag fed forward; it holds its
+altitude until it is over the pad centre and matches the pad's velocity, then sinks at a
+speed that shrinks near the pad to below the landing tolerance (0.05 m/s at levels 5-6).
+The desired acceleration becomes an attitude command (yaw held at 0) and a collective
+thrust for the drone's mass. Rover: stands still, or drives the scripted path "circle"
+(constant forward command and yaw rate). The controller reads the env state (it is a
+baseline, not an agent: it uses the rover's true velocity and, by default, the simulated
+mass and disturbance force) and returns normalized actions for ``env.step``.
 """
 
 from __future__ import annotations
@@ -33,21 +34,26 @@ class ScriptedLanding:
     Attributes:
         kp_xy: horizontal position gain, 1/s^2.
         kd_xy: horizontal relative-velocity gain, 1/s.
+        approach_speed: largest closing speed the position error asks for, m/s.
         max_xy_acc: horizontal acceleration limit, m/s^2.
         max_tilt: attitude command limit, rad.
         align_radius: descend only within this horizontal distance of the pad centre, m.
         align_speed: ... and with a relative horizontal speed below this, m/s.
         min_clearance: below this height above the pad, a misaligned drone climbs back, m.
         descent_gain: sink-rate reference per m of height above the pad, 1/s.
-        descent_min, descent_max: bounds of the sink-rate reference, m/s.
+        descent_min, descent_max: bounds of the sink-rate reference, m/s (at touchdown,
+            3 cm above the pad, the reference is max(0.03 descent_gain, descent_min)).
         kv_z: vertical velocity gain, 1/s.
         drag_per_mass: linear body drag over mass fed forward, 1/s; ``None`` reads the
             horizontal drag of the env's drone from crazyflow's first_principles parameters
             (cf2x_T350: 0.0152 N s/m) and divides by the nominal mass.
         rover_path: "still" (zero commands) or "circle".
-        rover_speed: forward command on the circle, normalized [-1, 1] (x 1 m/s, then the
-            level's v_max).
+        rover_speed: forward command on the circle, normalized [-1, 1] (x 1 m/s). A landing
+            must be level within 0.05 rad, and following the circle takes a tilt of about
+            v omega / g (0.015 rad at 0.3 m/s and 0.5 rad/s; 0.05 rad at 1 m/s).
         rover_yaw_rate: yaw-rate command on the circle, rad/s.
+        knows_physics: fly the simulated mass and cancel the simulated disturbance force
+            (randomized from level 4); False: the nominal mass, no disturbance feedforward.
     """
 
     kp_xy: float = 3.0
@@ -56,17 +62,17 @@ class ScriptedLanding:
     max_xy_acc: float = 4.0
     max_tilt: float = 0.4
     align_radius: float = 0.04
-    align_speed: float = 0.15
+    align_speed: float = 0.05
     min_clearance: float = 0.3
     descent_gain: float = 1.0
-    descent_min: float = 0.2
+    descent_min: float = 0.03
     descent_max: float = 0.45
     kv_z: float = 10.0
     drag_per_mass: float | None = None
     rover_path: str = "still"
-    rover_speed: float = 1.0
+    rover_speed: float = 0.3
     rover_yaw_rate: float = 0.5
-    true_mass: bool = True
+    knows_physics: bool = True
 
     def __post_init__(self) -> None:
         if self.rover_path not in ("still", "circle"):
@@ -94,6 +100,13 @@ def scripted_actions(
     speed = jnp.linalg.norm(closing, axis=-1, keepdims=True)
     closing = closing * jnp.minimum(1.0, ctrl.approach_speed / jnp.maximum(speed, 1e-9))
     acc_xy = ctrl.kd_xy * (closing + rel_v) + rover_acc + drag_ff
+    if ctrl.knows_physics:  # cancel the disturbance force (levels 4-6) and fly the true mass
+        mass = dw.mass(state.sim)[:, 0]
+        dist_acc = state.sim.states.force[:, 0] / mass[:, None]
+    else:
+        mass = jnp.full((n,), env.cfg.drone_mass)
+        dist_acc = jnp.zeros((n, 3))
+    acc_xy = acc_xy - dist_acc[:, :2]
     norm = jnp.linalg.norm(acc_xy, axis=-1, keepdims=True)
     acc_xy = acc_xy * jnp.minimum(1.0, ctrl.max_xy_acc / jnp.maximum(norm, 1e-9))
 
@@ -104,7 +117,7 @@ def scripted_actions(
     sink = jnp.clip(ctrl.descent_gain * height, ctrl.descent_min, ctrl.descent_max)
     climb = jnp.maximum(ctrl.min_clearance - height, 0.0)
     vz_ref = jnp.where(aligned, -sink, climb)
-    acc_z = ctrl.kv_z * (vz_ref - f.drone_vel[:, 2])
+    acc_z = ctrl.kv_z * (vz_ref - f.drone_vel[:, 2]) - dist_acc[:, 2]
 
     # Desired force direction in the drone's yaw frame -> roll, pitch (R = Rz Ry Rx).
     yaw = f.drone_rpy[:, 2]
@@ -115,7 +128,7 @@ def scripted_actions(
     total = jnp.sqrt(ax**2 + ay**2 + az**2)
     roll = jnp.clip(jnp.arcsin(-ay / total), -ctrl.max_tilt, ctrl.max_tilt)
     pitch = jnp.clip(jnp.arctan2(ax, az), -ctrl.max_tilt, ctrl.max_tilt)
-    thrust = (dw.mass(state.sim)[:, 0] if ctrl.true_mass else env.cfg.drone_mass) * total
+    thrust = mass * total
     cmd = jnp.stack([roll, pitch, jnp.zeros(n), thrust], axis=-1)
 
     if ctrl.rover_path == "circle":

@@ -2,18 +2,19 @@
 
 Settings are the quickstart's (preset ``landing_mpc_prior`` with
 ``marlmpc.mappo.commands.QUICKSTART``: 64 worlds x 64 steps, lr 5e-4, dt 0.1 s MPC with the
-hand-set landing prior, exploration log-std -2). The landing rate is
-the training one (sampled actions): landed episodes over episodes completed in a window of
-iterations.
+hand-set landing prior, exploration log-std -2), on the landing env of the published runs
+(25 s episodes, touchdown within 0.10 m, relative speed < 0.1 m/s, sink < 0.08 m/s, tilt
+< 0.05 rad). The landing rate is the training one (sampled actions): landed episodes over
+episodes completed in a window of 10 iterations (10-18 episodes end per iteration, so a
+window holds about 130).
 
-Calibration (this 2-core CPU, 2026-12-13, seed 0, ~3.5 s per iteration after ~70 s of
-compilation): the rate of iterations 1-10 was 0.32 (the untrained prior lands 100 % with
-deterministic actions, 27 % with noise std 0.135 on every action, measured separately);
-windows of 10 iterations then reached 0.40 (iteration 33), 0.50 (38), 0.60 (52) and 0.72
-(62), with the log-std almost unchanged (std 0.135 -> 0.128 in a 59-iteration run), so the
-rise comes from the MPC cost parameters. The test asserts an initial rate below 0.45 and a
-window at 0.5 or more within 80 iterations, and stops at the first such window (iteration
-38 here: ~3.5 min with compilation; seeds 1 and 2 reached 0.5 at iterations 44 and 36).
+Calibration (this 2-core CPU, 2026-12-15, seed 0, 70 iterations): the window of
+iterations 1-10 landed 0.58; later windows 0.72 (iterations 11-20), 0.73 (16-25), 0.66,
+0.62, 0.65, 0.74 (36-45), 0.70, 0.65, 0.66, 0.70, 0.70; pooled over 20 iterations the rate
+sits at 0.66-0.69 after the first 20. PPO thus adds about 0.1 to the prior's sampled rate,
+early. The test asserts an initial window below 0.70 (the measured 0.58 is 2.6 standard
+errors below) and a later window at 0.70 or more within 80 iterations (reached in 5 of 13
+windows here; a policy that stayed at 0.58 would reach it in about 4 % of runs).
 """
 
 import jax
@@ -27,8 +28,8 @@ from marlmpc.mappo.trainer import MAPPO
 
 WINDOW = 10  # iterations pooled into one landing rate
 MAX_ITERATIONS = 80
-INITIAL_MAX = 0.45  # landing rate of iterations 1-10 must stay below this
-THRESHOLD = 0.5  # ... and some later window of 10 iterations must reach this
+INITIAL_MAX = 0.70  # landing rate of iterations 1-10 must stay below this
+THRESHOLD = 0.70  # ... and some later window of 10 iterations must reach this
 
 
 def _rate(landed: list[float], episodes: list[float]) -> float:

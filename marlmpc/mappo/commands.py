@@ -160,8 +160,11 @@ def quickstart_command(runs: Path, minutes: float) -> int:
         print(f"{how}: the quickstart's checkpoint is in {run_dir}")
         return getattr(err, "exit_code", 128 + signal.SIGINT)
     print(f"trained {int(result.state.iteration)} iterations in {time.perf_counter() - tic:.0f} s")
-    # One 20 s episode is 1000 control steps; every world finishes its first within that.
-    scores = evaluate(result.algo, result.state, jax.random.key(config.seed + 1), max_steps=1088)
+    # Every world finishes its first episode within the env's time limit (plus one chunk).
+    episode_steps = result.algo.env.cfg.max_steps
+    scores = evaluate(
+        result.algo, result.state, jax.random.key(config.seed + 1), max_steps=episode_steps + 64
+    )
     (run_dir / "evaluation.json").write_text(json.dumps(scores, indent=2))
     figure = plot_training_curve(run_dir)
     first, last = training_success_rates(run_dir / run.METRICS)

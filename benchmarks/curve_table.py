@@ -1,0 +1,59 @@
+"""Summaries of training curves from run directories' ``metrics.csv``: the world-step at
+which each curriculum level was first reached, and the success rate (episodes pooled) per
+block of world-steps.
+
+    python benchmarks/curve_table.py runs/pe_mpc runs/pe_mlp256_s0 [--block 655360]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from marlmpc.mappo.run import read_metrics
+
+
+def level_reached(rows: list[dict]) -> dict[int, int]:
+    """{level: world-steps at the end of the iteration that first ran at it}."""
+    out: dict[int, int] = {}
+    for r in rows:
+        level = int(r["level"])
+        out.setdefault(level, int(r["world_steps"]) - int(r["world_steps"] / r["iteration"]))
+    return out
+
+
+def block_rates(rows: list[dict], block: int) -> list[tuple[int, float, int]]:
+    """(block end in world-steps, success rate, episodes) per block of ``block`` steps."""
+    out, landed, episodes, end = [], 0.0, 0.0, block
+    for r in rows:
+        landed += r["success_rate"] * r["episodes"]
+        episodes += r["episodes"]
+        if r["world_steps"] >= end:
+            out.append((int(r["world_steps"]), landed / max(episodes, 1.0), int(episodes)))
+            landed, episodes, end = 0.0, 0.0, end + block
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--block", type=int, default=655_360)
+    args = parser.parse_args()
+    for run in args.runs:
+        rows = read_metrics(run)
+        last = rows[-1]
+        reached = ", ".join(f"{k}: {v / 1e6:.2f}M" for k, v in sorted(level_reached(rows).items()))
+        print(
+            f"## {run.name}: {len(rows)} iterations, {int(last['world_steps']) / 1e6:.2f}M"
+            f" world-steps, level {int(last['level'])}"
+        )
+        print(f"level first run at: {reached}")
+        rates = "; ".join(
+            f"{e / 1e6:.2f}M {rate:.2f} ({n})" for e, rate, n in block_rates(rows, args.block)
+        )
+        print(f"success rate per block (end, rate, episodes): {rates}")
+        print()
+
+
+if __name__ == "__main__":
+    main()

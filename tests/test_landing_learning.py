@@ -11,10 +11,11 @@ window holds about 130).
 Calibration (this 2-core CPU, 2026-12-15, seed 0, 80 iterations): the window of
 iterations 1-10 landed 0.58; later windows 0.72 (iterations 11-20), 0.73 (16-25), 0.66,
 0.62, 0.65, 0.74 (36-45), 0.70, 0.65, 0.66, 0.70, 0.70, 0.71, 0.74 (71-80); pooled over
-20 iterations the rate sits at 0.66-0.69 after the first 20. PPO thus adds about 0.1 to the prior's sampled rate,
-early. The test asserts an initial window below 0.70 (the measured 0.58 is 2.6 standard
-errors below) and a later window at 0.70 or more within 80 iterations (reached in 7 of 15
-windows here; a policy that stayed at 0.58 would reach it in about 4 % of runs).
+20 iterations the rate sits at 0.66-0.69 after the first 20. PPO thus adds about 0.1 to
+the prior's sampled rate, early. The test asserts an initial window below 0.70 (the
+measured 0.58 is 2.6 standard errors below) and a later window at 0.70 or more within 80
+iterations (reached in 7 of 15 windows here; a policy that stayed at 0.58 would reach it
+in about 4 % of runs).
 """
 
 import jax

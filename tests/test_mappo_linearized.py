@@ -27,19 +27,8 @@ def test_linearized_loss_and_gradient_equal_the_resolved_ones_at_the_rollout_par
     _, traj = rollout(env, lin.learners, ts.params, scales, ts.carry, jax.random.key(3), 8)
     rng = np.random.default_rng(0)
     agents = env.agents
-    batch = Batch(
-        obs=traj.obs,
-        mpc_x0=traj.mpc_x0,
-        warm=traj.warm,
-        action=traj.action,
-        log_prob=traj.log_prob,
-        advantage={a: jnp.asarray(rng.normal(size=(8, 8)), jnp.float32) for a in agents},
-        returns={a: jnp.asarray(rng.normal(size=(8, 8)), jnp.float32) for a in agents},
-        value=traj.value,
-        valid=traj.valid,
-        global_state=traj.global_state,
-        lin=traj.lin,
-    )
+    noise = lambda: {a: jnp.asarray(rng.normal(size=(8, 8)), jnp.float32) for a in agents}  # noqa: E731
+    batch = Batch.of(traj, noise(), noise(), traj.value)
     batch = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
     grad = jax.value_and_grad(joint_loss, has_aux=True)
     (loss_l, diag_l), g_l = jax.jit(lambda p, b: grad(p, b, lin.learners, lin.config.ppo))(

@@ -173,19 +173,7 @@ class MAPPO:
                 advantage[a] = (adv[a] - mu) / (sd + 1e-8)
             returns[a] = (ret[a] - s.mean) / s.std
             value[a] = (traj.value[a] - s.mean) / s.std
-        batch = Batch(
-            obs=traj.obs,
-            mpc_x0=traj.mpc_x0,
-            warm=traj.warm,
-            action=traj.action,
-            log_prob=traj.log_prob,
-            advantage=advantage,
-            returns=returns,
-            value=value,
-            valid=traj.valid,
-            global_state=traj.global_state,
-            lin=traj.lin,
-        )
+        batch = Batch.of(traj, advantage, returns, value)
         # (T, W, ...) -> (T * W, ...)
         return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
 

@@ -35,6 +35,24 @@ class Batch:
     global_state: jax.Array
     lin: dict = ()  # agent -> Linearization (linearized update) or ()
 
+    @classmethod
+    def of(cls, traj, advantage: dict, returns: dict, value: dict) -> Batch:
+        """The update samples of a rollout's transitions (``marlmpc.mappo.rollout``) with
+        their advantages, return targets and old values in the critic's units."""
+        return cls(
+            obs=traj.obs,
+            mpc_x0=traj.mpc_x0,
+            warm=traj.warm,
+            action=traj.action,
+            log_prob=traj.log_prob,
+            advantage=advantage,
+            returns=returns,
+            value=value,
+            valid=traj.valid,
+            global_state=traj.global_state,
+            lin=traj.lin,
+        )
+
 
 def joint_loss(
     params: dict, batch: Batch, learners: Learners, cfg: PPOConfig

@@ -3,6 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from rotations import rot_rpy
 
 from marlmpc.envs.landing.config import LEVELS, LandingConfig
 from marlmpc.envs.landing.events import landing_events
@@ -16,15 +17,6 @@ from marlmpc.envs.landing.rewards import ALL_TERMS, agent_rewards, reward_terms
 
 CFG = LandingConfig(n_worlds=1)
 H = CFG.pad_height
-
-
-def rot_rpy(r: float, p: float, y: float) -> np.ndarray:
-    """R = Rz(y) Ry(p) Rx(r)."""
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
 
 
 def frame(

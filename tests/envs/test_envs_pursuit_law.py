@@ -3,6 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from rotations import rot_rpy
 
 from marlmpc.envs.drone_world import quat_to_matrix
 from marlmpc.envs.pursuit_evasion import pursuer_law as law
@@ -13,15 +14,6 @@ G = law.PursuerGains(
 )
 M = 0.0406
 UP = jnp.array([0.0, 0.0, 1.0])
-
-
-def rot_rpy(r: float, p: float, y: float) -> np.ndarray:
-    """R = Rz(y) Ry(p) Rx(r)."""
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
 
 
 def test_published_gains_are_the_defaults():

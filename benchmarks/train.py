@@ -6,18 +6,25 @@ update) and splits the time into rollout, update and the MPC solves inside them 
 actors timed alone at the rollout's and the minibatches' batch sizes, forward and
 forward+backward). MPC actors are measured with each ``--mpc-update`` (``resolve``: the
 update re-solves every sample's MPC; ``linearized``: the rollout also computes the MPC
-sensitivities and the update uses the first-order model). Run:
-``python benchmarks/train.py [--worlds 128 --rollout 256 --mpc-update resolve linearized]``.
+sensitivities and the update uses the first-order model). Each is timed, on the same
+compiled functions, with the process's threads on every core (``--cpu all``), on one core
+(``pinned``) and with the rollout on one core and the update on every core (``phased``,
+what ``marlmpc train`` does by default, ``marlmpc.hostcpu``). Run:
+``python benchmarks/train.py [--worlds 128 --rollout 256 --mpc-update resolve linearized
+--cpu all pinned phased]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import jax
 import jax.numpy as jnp
+
+_ALL_CORES = sorted(os.sched_getaffinity(0))
 
 
 def _timed(fn, *args, repeats: int = 1):
@@ -37,10 +44,10 @@ def measure(
     repeats: int,
     mpc_iterations=None,
     mpc_update_mode: str = "resolve",
-) -> dict:
+    cpus: tuple[str, ...] = ("all",),
+) -> list[dict]:
     from marlmpc.envs import make
     from marlmpc.mappo.config import TrainConfig, override
-    from marlmpc.mappo.rollout import rollout
     from marlmpc.mappo.trainer import MAPPO
 
     cfg = override(
@@ -56,13 +63,40 @@ def measure(
     tic = time.perf_counter()
     ts, _ = jax.block_until_ready(algo.iteration(ts))
     compile_s = time.perf_counter() - tic
+    results = []
+    for cpu in cpus:
+        algo.placement = _placement(cpu)
+        r = _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_update_mode)
+        results.append({**r, "cpu": cpu, "compile_s": compile_s})
+    return results
+
+
+def _placement(cpu: str):
+    """``all``: every phase on every core this process started with; ``pinned``: every
+    phase on one core; ``phased``: the rollout on one core, the update on every core
+    (``marlmpc train``'s default, ``marlmpc.hostcpu.Placement``)."""
+    from marlmpc import hostcpu
+
+    every, one = frozenset(_ALL_CORES), frozenset({hostcpu.choose_core()})
+    return {
+        "all": hostcpu.Placement(every, every),
+        "pinned": hostcpu.Placement(one, one),
+        "phased": hostcpu.Placement(one, every),
+    }[cpu]
+
+
+def _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_update_mode) -> dict:
+    from marlmpc.mappo.rollout import rollout
+
+    cfg, place = algo.config, algo.placement
     iteration_s = _timed(lambda s: algo.iteration(s)[1], ts, repeats=repeats)
 
     scales = {n: (s.mean, s.std) for n, s in ts.value_stats.items()}
     roll = jax.jit(
         lambda p, c, k: rollout(env, algo.learners, p, scales, c, k, rollout_len)[1].reward
     )
-    rollout_s = _timed(roll, ts.params, ts.carry, jax.random.key(0), repeats=repeats)
+    with place.rollout():
+        rollout_s = _timed(roll, ts.params, ts.carry, jax.random.key(0), repeats=repeats)
 
     # The actors alone: forward at the rollout's batch (once per step), forward+backward at
     # the minibatch size (once per minibatch and epoch), per policy group.
@@ -81,7 +115,8 @@ def measure(
 
             fwd = jax.jit(mean)
             tile = lambda z, n: jnp.tile(z, (n // z.shape[0] + 1, 1))[:n]  # noqa: E731
-            mpc_roll += rollout_len * _timed(fwd, p, tile(obs, b), tile(x, b), repeats=3)
+            with place.rollout():
+                mpc_roll += rollout_len * _timed(fwd, p, tile(obs, b), tile(x, b), repeats=3)
             if mpc_update_mode == "linearized":
                 # Forward solve plus the act_dim adjoints of J, once per rollout step.
                 jac = jax.jit(
@@ -89,11 +124,13 @@ def measure(
                         actor.act_with_sensitivity(p, o, x, actor.cold_start(o.shape[0]))[1].jac
                     )
                 )
-                sens += rollout_len * _timed(jac, p, tile(obs, b), tile(x, b), repeats=3)
+                with place.rollout():
+                    sens += rollout_len * _timed(jac, p, tile(obs, b), tile(x, b), repeats=3)
                 continue
             grad = jax.jit(jax.grad(lambda p, o, x, mean=mean: mean(p, o, x).sum()))
             n = len(group) * mb
-            per = _timed(grad, p, tile(obs, n), tile(x, n), repeats=1)
+            with place.update():
+                per = _timed(grad, p, tile(obs, n), tile(x, n), repeats=1)
             mpc_update += ppo.epochs * ppo.minibatches * per
     steps = worlds * rollout_len
     return {
@@ -107,7 +144,6 @@ def measure(
         "mpc_in_rollout_s": mpc_roll,
         "mpc_in_update_s": mpc_update,
         "sensitivities_s": sens,
-        "compile_s": compile_s,
     }
 
 
@@ -132,33 +168,60 @@ def main() -> None:
         choices=["resolve", "linearized"],
         help="update modes of the MPC actor to measure",
     )
+    parser.add_argument(
+        "--cpu",
+        nargs="+",
+        default=["all", "pinned", "phased"],
+        choices=["all", "pinned", "phased"],
+        help="thread placements to measure: every phase on every core, on one core, or the"
+        " rollout on one core and the update on every core (marlmpc train's default)",
+    )
     args = parser.parse_args()
     results = []
     for env_name in args.envs:
         runs = [("mlp", None, "resolve")] + [
             ("mpc", it, upd) for it in args.mpc_iterations for upd in args.mpc_update
         ]
+        start = len(results)
         for kind, its, upd in runs:
-            r = measure(env_name, kind, args.worlds, args.rollout, args.repeats, its, upd)
-            r["mpc_iterations"] = its
-            results.append(r)
-            label = kind if kind == "mlp" else f"mpc {upd} (iterations {its or 'default'})"
-            print(
-                f"{env_name:16s} {label}: {r['world_steps_per_s']:8.0f} world-steps/s"
-                f"  iteration {r['iteration_s']:6.2f} s = rollout {r['rollout_s']:6.2f}"
-                f" + update {r['update_s']:6.2f}  (MPC solves: rollout {r['mpc_in_rollout_s']:.2f},"
-                f" update {r['mpc_in_update_s']:.2f}; forward + sensitivities alone"
-                f" {r['sensitivities_s']:.2f})  compile {r['compile_s']:.0f} s",
-                flush=True,
+            rs = measure(
+                env_name, kind, args.worlds, args.rollout, args.repeats, its, upd, args.cpu
             )
-        mlp = results[-len(runs)]
-        for mpc in results[-len(runs) + 1 :]:
-            ratio = mpc["iteration_s"] / mlp["iteration_s"]
-            its = mpc["mpc_iterations"] or "default"
-            print(
-                f"{env_name:16s} MPC {mpc['mpc_update']} (iterations {its}) / MLP cost per"
-                f" world-step: {ratio:.1f}x (target <= 3x)"
-            )
+            for r in rs:
+                r["mpc_iterations"] = its
+                results.append(r)
+                label = kind if kind == "mlp" else f"mpc {upd} (iterations {its or 'default'})"
+                print(
+                    f"{env_name:16s} {label}, cpu {r['cpu']}:"
+                    f" {r['world_steps_per_s']:8.0f} world-steps/s"
+                    f"  iteration {r['iteration_s']:6.2f} s = rollout {r['rollout_s']:6.2f}"
+                    f" + update {r['update_s']:6.2f}"
+                    f"  (MPC solves: rollout {r['mpc_in_rollout_s']:.2f},"
+                    f" update {r['mpc_in_update_s']:.2f}; forward + sensitivities alone"
+                    f" {r['sensitivities_s']:.2f})  compile {r['compile_s']:.0f} s",
+                    flush=True,
+                )
+        ours = results[start:]
+        for cpu in args.cpu:
+            mlp = next(r for r in ours if r["actor"] == "mlp" and r["cpu"] == cpu)
+            for mpc in (r for r in ours if r["actor"] == "mpc" and r["cpu"] == cpu):
+                ratio = mpc["iteration_s"] / mlp["iteration_s"]
+                its = mpc["mpc_iterations"] or "default"
+                print(
+                    f"{env_name:16s} cpu {cpu}: MPC {mpc['mpc_update']} (iterations {its}) / MLP"
+                    f" cost per world-step: {ratio:.1f}x (target <= 3x)"
+                )
+        for r in ours:
+            if r["cpu"] != "all" and "all" in args.cpu:
+                base = next(
+                    b for b in ours
+                    if b["cpu"] == "all" and (b["actor"], b["mpc_update"], b["mpc_iterations"])
+                    == (r["actor"], r["mpc_update"], r["mpc_iterations"])
+                )  # fmt: skip
+                print(
+                    f"{env_name:16s} {r['actor']} {r['mpc_update'] or ''}: {r['cpu']} / all cores"
+                    f" speed {base['iteration_s'] / r['iteration_s']:.2f}x"
+                )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)

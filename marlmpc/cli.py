@@ -64,6 +64,32 @@ def _task(fn: Callable[..., object], *args: object):
         sys.exit(f"marlmpc: {e}")
 
 
+def _pin(cpu: str) -> None:
+    """Pin the process to one core for rollout-only work (``marlmpc.hostcpu``); a bad value
+    exits naming it."""
+    from marlmpc import hostcpu
+
+    try:
+        core = hostcpu.pin(cpu)
+    except ValueError as e:
+        sys.exit(f"marlmpc: --cpu: {e}")
+    if core is not None:
+        print(f"running on CPU core {core} (fastest for rollouts; --cpu all uses every core)")
+
+
+def _placement(cpu: str):
+    """The training phases' cores (``marlmpc.hostcpu.Placement``); a bad value exits."""
+    from marlmpc import hostcpu
+
+    try:
+        placement = hostcpu.Placement.of(cpu)
+    except ValueError as e:
+        sys.exit(f"marlmpc: --cpu: {e}")
+    if placement.moves:
+        print(placement.describe() + " (--cpu all: every phase on every core)")
+    return placement
+
+
 def evaluate(
     run: tyro.conf.Positional[Path],
     episodes: int = 100,
@@ -72,6 +98,7 @@ def evaluate(
     randomize: bool = False,
     rows: int = 5,
     out: Path | None = None,
+    cpu: str = "auto",
 ) -> None:
     """Evaluate a run with deterministic actions: win / landing rates, JSON and a table.
 
@@ -83,9 +110,11 @@ def evaluate(
         randomize: keep the level's mass/inertia/disturbance randomization on.
         rows: landing trials printed in the Table 5 block (all are in the JSON).
         out: JSON path (default RUN/eval/eval_level<K>_seed<S>.json).
+        cpu: CPU cores: 'auto' (one free core: fastest for rollouts), 'all' or a core index.
     """
     from marlmpc.viz.tasks import run_eval
 
+    _pin(cpu)
     _, path, table = _task(run_eval, run, episodes, level, seed, randomize, out, rows)
     print(table)
     print(f"\nwrote {path}")
@@ -97,6 +126,7 @@ def sweep_mass(
     episodes: int = 1000,
     seed: int = 0,
     out: Path | None = None,
+    cpu: str = "auto",
 ) -> None:
     """Mass-robustness sweep (11 x 11 evader masses, 30.6-50.6 g): CSV, JSON, heatmap.
 
@@ -106,9 +136,11 @@ def sweep_mass(
         episodes: episodes per grid cell.
         seed: seed of the spawns (the same in every cell).
         out: output folder (one run) or PNG path (--compare); default RUN/eval.
+        cpu: CPU cores: 'auto' (one free core: fastest for rollouts), 'all' or a core index.
     """
     from marlmpc.viz.tasks import run_sweep, sweep_compare
 
+    _pin(cpu)
     if compare:
         if len(runs) != 2:
             sys.exit(f"sweep-mass --compare needs two run directories, got {len(runs)}")
@@ -251,7 +283,7 @@ def report(
     print(f"wrote {md} and {page}")
 
 
-def quickstart(runs: Path = Path("runs"), minutes: float = 6.0) -> None:
+def quickstart(runs: Path = Path("runs"), minutes: float = 6.0, cpu: str = "auto") -> None:
     """Train MPC actors on the landing task's first level, evaluate, plot (<= 10 min on CPU).
 
     Writes runs/quickstart/ (replacing an earlier quickstart): metrics, TensorBoard,
@@ -260,10 +292,12 @@ def quickstart(runs: Path = Path("runs"), minutes: float = 6.0) -> None:
     Args:
         runs: parent folder of the run directory.
         minutes: training wall time (compilation included), before evaluation.
+        cpu: CPU cores: 'auto' (rollouts on one free core, updates on every core), 'all'
+            or a core index.
     """
     from marlmpc.mappo.commands import quickstart_command
 
-    sys.exit(quickstart_command(runs, minutes))
+    sys.exit(quickstart_command(runs, minutes, _placement(cpu)))
 
 
 def _train_command() -> Callable[..., None]:
@@ -282,6 +316,7 @@ def _train_command() -> Callable[..., None]:
         resume: tyro.conf.CascadeSubcommandArgs[Path | None] = None,
         force: tyro.conf.CascadeSubcommandArgs[bool] = False,
         runs: tyro.conf.CascadeSubcommandArgs[Path] = Path("runs"),
+        cpu: tyro.conf.CascadeSubcommandArgs[str] = "auto",
     ) -> None:
         """Train MAPPO: marlmpc train PRESET [--field value ...] | marlmpc train --resume RUN.
 
@@ -296,10 +331,13 @@ def _train_command() -> Callable[..., None]:
                 one, saying so, if the newest is unusable).
             force: overwrite an existing run directory.
             runs: parent folder of run directories.
+            cpu: CPU cores: 'auto' runs each rollout on one free core (faster for XLA's
+                small per-step work) and each update on every core, 'all' every phase on
+                every core, or a core index for everything.
         """
         from marlmpc.mappo.commands import train_command
 
-        sys.exit(train_command(config, resume, force, runs))
+        sys.exit(train_command(config, resume, force, runs, _placement(cpu)))
 
     train.__annotations__ = {
         **train.__annotations__,

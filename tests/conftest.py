@@ -1,8 +1,22 @@
-"""Shared pytest set-up: a persistent JAX compilation cache under the project."""
+"""Shared pytest set-up: a persistent JAX compilation cache under the project, and each
+pytest-xdist worker pinned to its own CPU core (``marlmpc.hostcpu``: XLA runs faster on one
+core than spread over several, and the workers then do not compete)."""
 
+import os
 from pathlib import Path
 
-import jax
+from marlmpc import hostcpu
+
+_worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+if _worker.startswith("gw") and _worker[2:].isdigit():
+    _cores = sorted(os.sched_getaffinity(0))
+    if len(_cores) > 1:
+        try:
+            hostcpu.set_affinity({_cores[int(_worker[2:]) % len(_cores)]})
+        except OSError:  # a host that forbids it: the workers share the cores
+            pass
+
+import jax  # noqa: E402 - after the affinity, so that XLA's threads inherit it
 
 _CACHE = Path(__file__).resolve().parents[1] / ".cache" / "jax"
 _CACHE.mkdir(parents=True, exist_ok=True)

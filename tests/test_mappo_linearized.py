@@ -57,3 +57,39 @@ def test_linearized_training_logs_the_linearization_error():
     for key in ("lin_err_rms", "lin_err_max", "lin_kl"):
         assert np.isfinite(float(m[key])) and float(m[key]) >= 0.0, key
     assert float(m["lin_err_max"]) >= float(m["lin_err_rms"])
+
+
+def test_progress_warns_once_when_the_linearization_error_grows(capsys):
+    from marlmpc.mappo.commands import LIN_ERR_WARN, ProgressBar
+    from marlmpc.mappo.presets import load_preset
+
+    row = {"world_steps_per_s": 1.0, "success_rate": 0.0, "level": 1.0, "episode_return": 0.0}
+    with ProgressBar(load_preset("pursuit_evasion_mpc")) as bar:
+        bar(1, {**row, "lin_err_rms": LIN_ERR_WARN / 2})
+        assert "warning" not in capsys.readouterr().out
+        bar(2, {**row, "lin_err_rms": 2 * LIN_ERR_WARN})
+        bar(3, {**row, "lin_err_rms": 2 * LIN_ERR_WARN})
+    out = capsys.readouterr().out
+    assert out.count("linearized MPC update was off by") == 1, out
+
+
+@pytest.mark.slow
+def test_linearized_iteration_on_agents_of_different_action_sizes():
+    """Landing: the drone's MPC has 4 controls, the rover's 3; both linearize."""
+    from marlmpc.mappo.presets import load_preset
+    from marlmpc.mappo.run import make_env
+
+    config = load_preset(
+        "landing_mpc",
+        {
+            "ppo": {"n_worlds": 4, "rollout_length": 4, "minibatches": 2,
+                    "mpc_update": "linearized"},
+            "actor": {"hidden": [16, 16], "mpc_iterations": 5},
+            "critic": {"hidden": [16, 16]},
+        },
+    )  # fmt: skip
+    algo = MAPPO(make_env(config), config)
+    assert all(algo.learners.linearizes(n) for n in algo.learners.names)
+    _, m = algo.iteration(algo.init())
+    m = jax.device_get(m)
+    assert np.isfinite(float(m["lin_err_rms"])) and float(m["lin_err_max"]) >= 0.0

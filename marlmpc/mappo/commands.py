@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+from marlmpc.hostcpu import Placement
 from marlmpc.mappo.config import TrainConfig
 
 # The quickstart: preset ``landing_mpc_prior`` (MPC actors whose untrained drone actor
@@ -27,8 +28,16 @@ QUICKSTART = {
 }
 
 
+# Linearized MPC update (ppo.mpc_update: linearized): the RMS error of its first-order mean
+# after the update, in policy standard deviations, above which the run warns. An error of
+# e std shifts a sample's log-ratio by about e times its standardized noise, so 0.1 is half
+# the PPO clip of 0.2; measured runs stay below 0.01 (docs/results/training_cost.md).
+LIN_ERR_WARN = 0.1
+
+
 class ProgressBar:
-    """Rich progress bar fed by ``progress_fn``: steps, world-steps/s, success rate, level."""
+    """Rich progress bar fed by ``progress_fn``: steps, world-steps/s, success rate, level;
+    it prints a warning line when the linearized update's error passes ``LIN_ERR_WARN``."""
 
     def __init__(self, config: TrainConfig, start_step: int = 0):
         from rich.progress import (
@@ -46,6 +55,7 @@ class ProgressBar:
             TimeElapsedColumn(),
             TextColumn("{task.fields[stats]}"),
         )
+        self.warned = False
         total = config.iterations * config.world_steps_per_iteration
         self.task = self.progress.add_task(
             config.name, total=total, completed=start_step, stats="compiling..."
@@ -64,9 +74,23 @@ class ProgressBar:
             f"  level {row['level']:.0f}  return {row['episode_return']:.1f}"
         )
         self.progress.update(self.task, completed=step, stats=stats)
+        err = row.get("lin_err_rms", 0.0)
+        if err > LIN_ERR_WARN and not self.warned:
+            self.warned = True
+            self.progress.console.print(
+                f"warning: at {step:,} world-steps the linearized MPC update was off by"
+                f" {err:.2f} policy std (RMS, > {LIN_ERR_WARN}); its ratios are no longer"
+                " close to the exact ones: consider --ppo.mpc-update resolve"
+            )
 
 
-def train_command(config: TrainConfig, resume: Path | None, force: bool, runs: Path) -> int:
+def train_command(
+    config: TrainConfig,
+    resume: Path | None,
+    force: bool,
+    runs: Path,
+    placement: Placement | None = None,
+) -> int:
     """Train ``config`` into ``runs/<name>`` or continue ``resume``; returns the exit code
     (0 done, 1 diverged or no usable checkpoint, 128 + signal number when stopped by one)."""
     if resume is None and not config.name:
@@ -91,7 +115,9 @@ def train_command(config: TrainConfig, resume: Path | None, force: bool, runs: P
     print(f"run directory: {run_dir}")
     try:
         with ProgressBar(config, start) as bar:
-            result = run.run_training(config, run_dir, resume=resume is not None, progress_fn=bar)
+            result = run.run_training(
+                config, run_dir, resume=resume is not None, progress_fn=bar, placement=placement
+            )
     except (run.TrainingDiverged, checkpoint.CheckpointError) as err:
         print(f"marlmpc train: {err}", file=sys.stderr)
         return 1
@@ -139,7 +165,7 @@ def plot_training_curve(run_dir: Path) -> Path:
     return path
 
 
-def quickstart_command(runs: Path, minutes: float) -> int:
+def quickstart_command(runs: Path, minutes: float, placement: Placement | None = None) -> int:
     """Train MPC actors on landing level 1 for ``minutes``, evaluate, plot, print paths."""
     import jax
 
@@ -154,7 +180,7 @@ def quickstart_command(runs: Path, minutes: float) -> int:
     sized = dataclasses.replace(config, total_world_steps=_steps_guess(config))
     try:
         with ProgressBar(sized) as bar:
-            result = run.run_training(config, run_dir, progress_fn=bar)
+            result = run.run_training(config, run_dir, progress_fn=bar, placement=placement)
     except KeyboardInterrupt as err:
         how = str(err) if isinstance(err, run.Stopped) else "interrupted"
         print(f"{how}: the quickstart's checkpoint is in {run_dir}")

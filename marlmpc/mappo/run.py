@@ -27,6 +27,7 @@ from typing import Any
 import jax
 import yaml
 
+from marlmpc.hostcpu import Placement
 from marlmpc.mappo import checkpoint
 from marlmpc.mappo.config import TrainConfig, override, to_dict
 from marlmpc.mappo.trainer import MAPPO, TrainState
@@ -212,6 +213,7 @@ def run_training(
     algo: MAPPO | None = None,
     progress_fn: Callable[[int, dict[str, float]], None] | None = None,
     max_iterations: int | None = None,
+    placement: Placement | None = None,
 ) -> RunResult:
     """Train (or continue) the run in ``run_dir`` (made by ``prepare_run_dir``).
 
@@ -223,6 +225,8 @@ def run_training(
             only in fields that do not enter the iteration (name, seed, bookkeeping).
         progress_fn: called as ``progress_fn(world_steps, row)`` after every iteration.
         max_iterations: stop after this many iterations in total (also checkpointing).
+        placement: CPU cores of the rollout and update phases (``marlmpc.hostcpu``; None:
+            as the process runs).
 
     Raises:
         TrainingDiverged: a loss became NaN; the last good state is in the checkpoint.
@@ -237,7 +241,7 @@ def run_training(
     # Read (and verify) the checkpoint first: a broken one fails before the compilation.
     saved = checkpoint.read(run_dir) if resume else None
     if algo is None:
-        algo = MAPPO(make_env(config) if env is None else env, config)
+        algo = MAPPO(make_env(config) if env is None else env, config, placement)
     elif _core(algo.config) != _core(config):
         raise ValueError("algo was built from a config that differs in training settings")
     state = algo.init(jax.random.key(config.seed))

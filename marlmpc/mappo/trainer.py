@@ -1,4 +1,5 @@
-"""MAPPO for any environment of the env contract: one jitted iteration = rollout + update.
+"""MAPPO for any environment of the env contract: an iteration = rollout + update, each
+phase one jitted function.
 
 ``MAPPO(env, config)`` fixes every setting; ``init(key)`` returns a :class:`TrainState`
 pytree and ``iteration(state)`` returns the next state and a dict of scalar metrics.
@@ -16,6 +17,7 @@ from flax import struct
 
 from marlmpc.envs import curriculum as cur
 from marlmpc.envs.base import MultiAgentEnv
+from marlmpc.hostcpu import Placement
 from marlmpc.mappo.config import TrainConfig
 from marlmpc.mappo.gae import gae
 from marlmpc.mappo.learners import Learners, trainable
@@ -41,7 +43,7 @@ class TrainState:
 class MAPPO:
     """Multi-agent PPO with a centralized critic per policy group (the paper's MAPPO)."""
 
-    def __init__(self, env: MultiAgentEnv, config: TrainConfig):
+    def __init__(self, env: MultiAgentEnv, config: TrainConfig, placement: Placement | None = None):
         ppo = config.ppo
         if (ppo.n_worlds * ppo.rollout_length) % ppo.minibatches:
             raise ValueError(
@@ -63,7 +65,19 @@ class MAPPO:
         )
         total_steps = config.iterations * ppo.epochs * ppo.minibatches
         self.optimizers = make_optimizers(self.learners, ppo, total_steps)
-        self.iteration = jax.jit(self._iteration)
+        self.placement = Placement() if placement is None else placement
+        self._collect_jit = jax.jit(self._collect)
+        self._learn_jit = jax.jit(self._learn)
+
+    def iteration(self, ts: TrainState) -> tuple[TrainState, dict]:
+        """One iteration: the rollout (and its values) then the update, two jitted phases,
+        each on the cores of ``self.placement`` (``marlmpc.hostcpu``)."""
+        if not self.placement.moves:
+            return self._learn_jit(ts, self._collect_jit(ts))
+        with self.placement.rollout():
+            collected = jax.block_until_ready(self._collect_jit(ts))
+        with self.placement.update():
+            return jax.block_until_ready(self._learn_jit(ts, collected))
 
     def init(self, key: jax.Array | None = None) -> TrainState:
         """Fresh parameters, optimizers, worlds and curriculum (seed from the config)."""
@@ -105,14 +119,28 @@ class MAPPO:
     def _scales(self, stats: dict) -> dict:
         return {n: (s.mean, s.std) for n, s in stats.items()}
 
-    def _iteration(self, ts: TrainState) -> tuple[TrainState, dict]:
-        cfg, ppo, env, learners = self.config, self.config.ppo, self.env, self.learners
+    def _collect(self, ts: TrainState) -> tuple:
+        """The rollout phase: (carry, transitions, last values, next key, update key)."""
         key, k_roll, k_upd = jax.random.split(ts.key, 3)
         scales = self._scales(ts.value_stats)
         carry, traj = rollout(
-            env, learners, ts.params, scales, ts.carry, k_roll, ppo.rollout_length
+            self.env,
+            self.learners,
+            ts.params,
+            scales,
+            ts.carry,
+            k_roll,
+            self.config.ppo.rollout_length,
         )
-        last = values_of(learners, ts.params, scales, env.global_state(carry.env_state))
+        state = self.env.global_state(carry.env_state)
+        last = values_of(self.learners, ts.params, scales, state)
+        return carry, traj, last, key, k_upd
+
+    def _learn(self, ts: TrainState, collected: tuple) -> tuple[TrainState, dict]:
+        """The update phase on the rollout of ``_collect``: GAE, PPO, statistics,
+        curriculum."""
+        cfg, ppo, env, learners = self.config, self.config.ppo, self.env, self.learners
+        carry, traj, last, key, k_upd = collected
         adv, ret = {}, {}
         for _, _, a in learners.members():
             adv[a], ret[a] = gae(
@@ -186,24 +214,25 @@ class MAPPO:
         size = batch.global_state.shape[0]
         idx = jnp.linspace(0, size - 1, min(n, size)).astype(jnp.int32)
         sub = jax.tree.map(lambda x: x[idx], batch)
-        errs, kls, masks = [], [], []
+        sq, count, top, kl_sum, n_valid = 0.0, 0.0, 0.0, 0.0, 0.0
         for name in learners.names:
             if not learners.linearizes(name):
                 continue
             exact = learners.act(params, name, sub.obs, sub.mpc_x0, sub.warm)
             lin = learners.act(params, name, sub.obs, sub.mpc_x0, sub.warm, lin=sub.lin)
             for agent in learners.groups[learners.names.index(name)]:
+                # Agents may differ in action size (drone 4, rover 3): reduce per agent.
                 z = (exact[agent].mean - lin[agent].mean) * jnp.exp(-exact[agent].log_std)
-                errs.append(z)
-                kls.append(0.5 * jnp.sum(z**2, axis=-1))
-                masks.append(sub.valid[agent])
-        z, kl, mask = jnp.concatenate(errs), jnp.concatenate(kls), jnp.concatenate(masks)
-        m = mask[:, None].astype(z.dtype)
-        count = jnp.maximum(jnp.sum(m) * z.shape[-1], 1.0)
+                m = sub.valid[agent].astype(z.dtype)
+                sq = sq + jnp.sum(m[:, None] * z**2)
+                count = count + jnp.sum(m) * z.shape[-1]
+                top = jnp.maximum(top, jnp.max(jnp.abs(z) * m[:, None]))
+                kl_sum = kl_sum + jnp.sum(m * 0.5 * jnp.sum(z**2, axis=-1))
+                n_valid = n_valid + jnp.sum(m)
         return {
-            "lin_err_rms": jnp.sqrt(jnp.sum(m * z**2) / count),
-            "lin_err_max": jnp.max(jnp.abs(z) * m),
-            "lin_kl": masked_mean(kl, mask),
+            "lin_err_rms": jnp.sqrt(sq / jnp.maximum(count, 1.0)),
+            "lin_err_max": top,
+            "lin_kl": kl_sum / jnp.maximum(n_valid, 1.0),
         }
 
     def _metrics(self, traj: Transition, diag: dict, level, curriculum) -> dict:

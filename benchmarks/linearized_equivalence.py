@@ -13,7 +13,7 @@ Tasks: ``landing`` = the quickstart's settings (``landing_mpc_prior`` with
 paper preset ``pursuit_evasion_mpc`` from scratch (128 worlds x 256 steps).
 
     python benchmarks/linearized_equivalence.py landing linearized 0 --iterations 80
-    python benchmarks/linearized_equivalence.py --summary runs/equiv
+    python benchmarks/linearized_equivalence.py --summary runs/equiv [--plot curves.png]
     python benchmarks/linearized_equivalence.py pursuit_evasion resolve 0 --iterations 40 \
         --import-run experiments/pe_mpc   # a run trained earlier with the same preset
 """
@@ -140,6 +140,43 @@ def summary(folder: Path, window: int) -> None:
         print(f"  wall per iteration {np.mean(walls):.2f} s")
 
 
+def plot(folder: Path, window: int, out: Path) -> Path:
+    """Success rate (pooled over windows of ``window`` iterations; line = seed mean, band =
+    seed range) against world-steps, resolve vs linearized, one panel per task."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups: dict[str, dict[str, list[dict]]] = {}
+    for p in sorted(folder.glob("*.csv")):
+        task, mode, seed = p.stem.rsplit("_", 2)
+        d = _read(p)
+        if len(d["iteration"]):
+            groups.setdefault(task, {}).setdefault(mode, []).append(d)
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 3.8), squeeze=False)
+    for ax, (task, modes) in zip(axes[0], sorted(groups.items()), strict=True):
+        for mode, ds in sorted(modes.items()):
+            n = min(len(d["iteration"]) for d in ds)
+            edges = list(range(0, n, window)) + [n]
+            x = [ds[0]["world_steps"][hi - 1] / 1e6 for hi in edges[1:]]
+            rates = np.array([[_pooled(d, lo + 1, hi) for lo, hi in zip(edges[:-1], edges[1:],
+                                                                      strict=False)]
+                              for d in ds])  # fmt: skip
+            line = ax.plot(x, rates.mean(0), marker="o", label=f"{mode} ({len(ds)} seeds)")[0]
+            ax.fill_between(x, rates.min(0), rates.max(0), color=line.get_color(), alpha=0.2)
+        ax.set_title(task.replace("_", "-"))
+        ax.set_xlabel("world-steps (M)")
+        ax.set_ylabel(f"success rate (windows of {window} iterations)")
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    return out
+
+
 def import_run(run_dir: Path, task: str, mode: str, seed: int, iterations: int, out: Path):
     """Write the first ``iterations`` rows of a ``marlmpc train`` run's metrics.csv in this
     script's format (for a run trained earlier with the same preset)."""
@@ -167,6 +204,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/equiv"))
     ap.add_argument("--summary", type=Path, default=None, help="print the table of a folder")
     ap.add_argument("--window", type=int, default=10, help="iterations per summary row")
+    ap.add_argument("--plot", type=Path, default=None, help="with --summary: write this PNG")
     ap.add_argument(
         "--import-run", type=Path, default=None, help="convert RUN/metrics.csv (TASK MODE SEED)"
     )
@@ -176,6 +214,8 @@ def main() -> None:
         return
     if a.summary is not None:
         summary(a.summary, a.window)
+        if a.plot is not None:
+            print(plot(a.summary, a.window, a.plot))
         return
     if a.task is None or a.mode is None or a.seed is None:
         ap.error("give TASK MODE SEED, or --summary FOLDER")

@@ -6,6 +6,8 @@
 # centre, horizontal position weight 10^2.1, horizontal velocity weight 10^0.9, every other
 # weight 10^0, height reference 0.1 m below the pad surface; the rover's position
 # reference absolute within 0.5 m of the drone's (x, y), weight 10^2.1.
+# The update uses the MPC's first-order model from the rollout (ppo.mpc_update: linearized;
+# learning as re-solving over 3 seeds at the quickstart's sizes, docs/results/training_cost.md).
 env: rover_landing
 total_world_steps: 153600000
 actor:
@@ -33,4 +35,5 @@ actor:
     heading: {weight_log10: [-3.0, 3.0]}
     velocity: {weight_log10: [-3.0, 3.0]}
 ppo:
+  mpc_update: linearized
   lr_end: 1.0e-5

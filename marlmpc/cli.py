@@ -74,7 +74,7 @@ def _pin(cpu: str) -> None:
     except ValueError as e:
         sys.exit(f"marlmpc: --cpu: {e}")
     if core is not None:
-        print(f"running on CPU core {core} (fastest for rollouts; --cpu all uses every core)")
+        print(f"running on CPU core {core}")
 
 
 def _placement(cpu: str):
@@ -86,7 +86,7 @@ def _placement(cpu: str):
     except ValueError as e:
         sys.exit(f"marlmpc: --cpu: {e}")
     if placement.moves:
-        print(placement.describe() + " (--cpu all: every phase on every core)")
+        print(placement.describe())
     return placement
 
 
@@ -98,7 +98,7 @@ def evaluate(
     randomize: bool = False,
     rows: int = 5,
     out: Path | None = None,
-    cpu: str = "auto",
+    cpu: str = "all",
 ) -> None:
     """Evaluate a run with deterministic actions: win / landing rates, JSON and a table.
 
@@ -110,7 +110,8 @@ def evaluate(
         randomize: keep the level's mass/inertia/disturbance randomization on.
         rows: landing trials printed in the Table 5 block (all are in the JSON).
         out: JSON path (default RUN/eval/eval_level<K>_seed<S>.json).
-        cpu: CPU cores: 'auto' (one free core: fastest for rollouts), 'all' or a core index.
+        cpu: CPU cores: 'all', 'auto' (one free core, so that two jobs use two cores) or a
+            core index.
     """
     from marlmpc.viz.tasks import run_eval
 
@@ -126,7 +127,7 @@ def sweep_mass(
     episodes: int = 1000,
     seed: int = 0,
     out: Path | None = None,
-    cpu: str = "auto",
+    cpu: str = "all",
 ) -> None:
     """Mass-robustness sweep (11 x 11 evader masses, 30.6-50.6 g): CSV, JSON, heatmap.
 
@@ -136,7 +137,8 @@ def sweep_mass(
         episodes: episodes per grid cell.
         seed: seed of the spawns (the same in every cell).
         out: output folder (one run) or PNG path (--compare); default RUN/eval.
-        cpu: CPU cores: 'auto' (one free core: fastest for rollouts), 'all' or a core index.
+        cpu: CPU cores: 'all', 'auto' (one free core, so that two jobs use two cores) or a
+            core index.
     """
     from marlmpc.viz.tasks import run_sweep, sweep_compare
 
@@ -283,7 +285,7 @@ def report(
     print(f"wrote {md} and {page}")
 
 
-def quickstart(runs: Path = Path("runs"), minutes: float = 6.0, cpu: str = "auto") -> None:
+def quickstart(runs: Path = Path("runs"), minutes: float = 6.0, cpu: str = "all") -> None:
     """Train MPC actors on the landing task's first level, evaluate, plot (<= 10 min on CPU).
 
     Writes runs/quickstart/ (replacing an earlier quickstart): metrics, TensorBoard,
@@ -292,8 +294,8 @@ def quickstart(runs: Path = Path("runs"), minutes: float = 6.0, cpu: str = "auto
     Args:
         runs: parent folder of the run directory.
         minutes: training wall time (compilation included), before evaluation.
-        cpu: CPU cores: 'auto' (rollouts on one free core, updates on every core), 'all'
-            or a core index.
+        cpu: CPU cores: 'all', 'auto' (one free core), 'phased' (rollouts on one free
+            core, updates on every core) or a core index.
     """
     from marlmpc.mappo.commands import quickstart_command
 
@@ -316,7 +318,7 @@ def _train_command() -> Callable[..., None]:
         resume: tyro.conf.CascadeSubcommandArgs[Path | None] = None,
         force: tyro.conf.CascadeSubcommandArgs[bool] = False,
         runs: tyro.conf.CascadeSubcommandArgs[Path] = Path("runs"),
-        cpu: tyro.conf.CascadeSubcommandArgs[str] = "auto",
+        cpu: tyro.conf.CascadeSubcommandArgs[str] = "all",
     ) -> None:
         """Train MAPPO: marlmpc train PRESET [--field value ...] | marlmpc train --resume RUN.
 
@@ -331,9 +333,9 @@ def _train_command() -> Callable[..., None]:
                 one, saying so, if the newest is unusable).
             force: overwrite an existing run directory.
             runs: parent folder of run directories.
-            cpu: CPU cores: 'auto' runs each rollout on one free core (faster for XLA's
-                small per-step work) and each update on every core, 'all' every phase on
-                every core, or a core index for everything.
+            cpu: CPU cores: 'all' (every core), 'auto' (one free core: start a second run
+                to use another), 'phased' (rollouts on one free core, updates on every
+                core) or a core index.
         """
         from marlmpc.mappo.commands import train_command
 

@@ -1,14 +1,12 @@
 """Which CPU cores each phase of training runs on (XLA on a small CPU host).
 
-Measured on the project's 2-core CPU (``python benchmarks/train.py``,
-``python benchmarks/host_cores.py``, docs/results/training_cost.md): rollouts (a
-``lax.scan`` of small per-step batches, MPC solves above all) run faster with every thread
-of the process on one core than spread over two, while the PPO update (large batched
-matrix products) runs faster on both; two XLA devices in one process
-(``--xla_force_host_platform_device_count=2``, the worlds split by ``shard_map``) were no
-faster than one pinned core. :class:`Placement` therefore moves the process's threads to
-one core for the rollout and back to every core for the update. Two processes pinned to
-different cores each run at full speed.
+Measured on the project's 2-core CPU (``python benchmarks/train.py --cpu all pinned
+phased``, docs/results/training_cost.md): which placement of one process is fastest varies
+between tasks and between runs (every core, one core, or the rollout on one core and the
+update on every core were each fastest somewhere, by up to 20 %), so the default leaves the
+affinity alone. What holds in every measurement: two processes pinned to different cores
+each run at about full speed, so two runs (seeds) side by side use both cores;
+``Placement.of("auto")`` puts a run on a core no other pinned or claimed process uses.
 """
 
 from __future__ import annotations
@@ -83,23 +81,25 @@ class Placement:
     update_cores: frozenset[int] | None = None
 
     @classmethod
-    def of(cls, cpu: str = "auto") -> Placement:
-        """``auto``: rollout on one free core (:func:`choose_core`), update on every allowed
-        core (nothing changes with one allowed core or off the CPU backend); ``all``: every
-        phase as the process started; a core index: every phase on that core.
+    def of(cls, cpu: str = "all") -> Placement:
+        """``all``: every phase as the process started; ``auto``: every phase on one free
+        core (:func:`choose_core`); ``phased``: the rollout on one free core, the update on
+        every allowed core; a core index: every phase on that core. ``auto`` and
+        ``phased`` change nothing with one allowed core or off the CPU backend.
 
         Raises:
-            ValueError: ``cpu`` is neither ``auto``, ``all`` nor an allowed core index.
+            ValueError: ``cpu`` is none of these (or not an allowed core index).
         """
         allowed = _allowed()
         if cpu == "all":
             return cls()
-        if cpu == "auto":
+        if cpu in ("auto", "phased"):
             if len(allowed) == 1 or not _cpu_backend():
                 return cls()
             core = choose_core()
             _claim(core)
-            return cls(frozenset({core}), frozenset(allowed))
+            one = frozenset({core})
+            return cls(one, frozenset(allowed) if cpu == "phased" else one)
         core = _core_index(cpu, allowed)
         return cls(frozenset({core}), frozenset({core}))
 
@@ -147,20 +147,22 @@ def _core_index(cpu: str, allowed: list[int]) -> int:
     try:
         core = int(cpu)
     except ValueError:
-        raise ValueError(f"cpu must be 'auto', 'all' or a core index, got {cpu!r}") from None
+        raise ValueError(
+            f"cpu must be 'all', 'auto', 'phased' or a core index, got {cpu!r}"
+        ) from None
     if core not in allowed:
         raise ValueError(f"cpu core {core} is not available; this process may use {allowed}")
     return core
 
 
 def pin(cpu: str = "auto") -> int | None:
-    """Pin every thread of this process (and the threads it starts later) to one core:
-    for work that is all rollouts (evaluation, sweeps).
+    """Pin every thread of this process (and the threads it starts later) to one core
+    (evaluation, sweeps: work that is all rollouts, so ``phased`` means ``auto``).
 
     Args:
-        cpu: ``"auto"`` (a free core, see :func:`choose_core`; nothing happens with a single
-            allowed core or when JAX's default backend is not the CPU), ``"all"`` (leave
-            the affinity as it is) or a core index.
+        cpu: ``"auto"`` or ``"phased"`` (a free core, see :func:`choose_core`; nothing
+            happens with a single allowed core or when JAX's default backend is not the
+            CPU), ``"all"`` (leave the affinity as it is) or a core index.
 
     Returns:
         The core pinned to, or None when nothing changed (also where the host does not let
@@ -172,7 +174,7 @@ def pin(cpu: str = "auto") -> int | None:
     allowed = _allowed()
     if cpu == "all":
         return None
-    if cpu == "auto":
+    if cpu in ("auto", "phased"):
         if len(allowed) == 1 or not _cpu_backend():
             return None
         core = choose_core()

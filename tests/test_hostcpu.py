@@ -24,7 +24,7 @@ def _thread_cores(tid: int) -> str:
 
 def test_bad_values_name_the_problem():
     allowed = sorted(os.sched_getaffinity(0))
-    with pytest.raises(ValueError, match="'auto', 'all' or a core index, got 'fast'"):
+    with pytest.raises(ValueError, match="'all', 'auto', 'phased' or a core index, got 'fast'"):
         hostcpu.pin("fast")
     missing = max(allowed) + 1
     with pytest.raises(ValueError, match=f"core {missing} is not available.*{allowed}"):
@@ -128,24 +128,26 @@ def test_placement_phases_move_the_threads_and_restore_them():
 
 
 @MULTI
-def test_auto_placement_splits_the_phases_in_a_subprocess():
+def test_auto_and_phased_placements_in_a_subprocess():
+    """auto: both phases on one core; phased: the rollout on one, the update on all."""
     code = (
         "import os\n"
         "os.sched_setaffinity(0, range(os.cpu_count()))\n"
         "from marlmpc import hostcpu\n"
-        "p = hostcpu.Placement.of('auto')\n"
-        "print(sorted(p.rollout_cores), sorted(p.update_cores), sorted(os.sched_getaffinity(0)))\n"
+        "for cpu in ('auto', 'phased'):\n"
+        "    p = hostcpu.Placement.of(cpu)\n"
+        "    print(sorted(p.rollout_cores), sorted(p.update_cores),"
+        " sorted(os.sched_getaffinity(0)))\n"
     )
-    out = (
-        subprocess.run(
-            [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
-        )
-        .stdout.strip()
-        .splitlines()[-1]
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
-    roll, upd, allowed = out.split("] [")
-    assert len(roll.strip("[]").split(",")) == 1, out
-    assert upd.strip("[]") == allowed.strip("[]"), out
+    lines = run.stdout.strip().splitlines()[-2:]
+    for cpu, line in zip(("auto", "phased"), lines, strict=True):
+        roll, upd, allowed = line.split("] [")
+        assert len(roll.strip("[]").split(",")) == 1, line
+        want = roll if cpu == "auto" else allowed
+        assert upd.strip("[]") == want.strip("[]"), line
 
 
 def test_an_iteration_is_the_same_under_any_placement():
@@ -175,7 +177,7 @@ def test_a_second_training_process_takes_the_other_core():
         "import os, sys, time\n"
         "os.sched_setaffinity(0, range(os.cpu_count()))\n"
         "from marlmpc import hostcpu\n"
-        "p = hostcpu.Placement.of('auto')\n"
+        "p = hostcpu.Placement.of('phased')\n"
         "print(min(p.rollout_cores), flush=True)\n"
         "time.sleep(60)\n"
     )

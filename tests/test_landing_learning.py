@@ -8,14 +8,14 @@ hand-set landing prior, exploration log-std -2), on the landing env of the publi
 episodes completed in a window of 10 iterations (10-18 episodes end per iteration, so a
 window holds about 130).
 
-Calibration (this 2-core CPU, 2026-12-15, seed 0, 80 iterations): the window of
-iterations 1-10 landed 0.58; later windows 0.72 (iterations 11-20), 0.73 (16-25), 0.66,
-0.62, 0.65, 0.74 (36-45), 0.70, 0.65, 0.66, 0.70, 0.70, 0.71, 0.74 (71-80); pooled over
-20 iterations the rate sits at 0.66-0.69 after the first 20. PPO thus adds about 0.1 to
-the prior's sampled rate, early. The test asserts an initial window below 0.70 (the
-measured 0.58 is 2.6 standard errors below) and a later window at 0.70 or more within 80
-iterations (reached in 7 of 15 windows here; a policy that stayed at 0.58 would reach it
-in about 4 % of runs).
+Calibration (this 2-core CPU, 2026-12-15, 80 iterations, windows of iterations 1-10,
+11-20, ...; ``python benchmarks/linearized_equivalence.py landing MODE SEED``). The preset's
+linearized update, seed 0: 0.59, 0.63, 0.77, 0.58, 0.60, 0.72, 0.58, 0.60 (seeds 1, 2:
+first window 0.70 / 0.42, later windows 0.63-0.82). The re-solving update, seeds 0-2: first
+window 0.40-0.61, later 0.31-0.81. PPO thus adds about 0.1 to the prior's sampled rate,
+early. The test asserts an initial window below 0.70 and a later window (sliding, from
+iteration 20) at 0.70 or more within 80 iterations; a policy that stayed at 0.58 would
+reach it in about 4 % of runs (a window holds about 130 episodes).
 """
 
 import jax

@@ -59,18 +59,23 @@ def test_linearized_training_logs_the_linearization_error():
     assert float(m["lin_err_max"]) >= float(m["lin_err_rms"])
 
 
-def test_progress_warns_once_when_the_linearization_error_grows(capsys):
-    from marlmpc.mappo.commands import LIN_ERR_WARN, ProgressBar
+def test_progress_warns_once_when_the_linearization_error_stays_large(capsys):
+    from marlmpc.mappo.commands import LIN_ERR_STREAK, LIN_ERR_WARN, ProgressBar
     from marlmpc.mappo.presets import load_preset
 
     row = {"world_steps_per_s": 1.0, "success_rate": 0.0, "level": 1.0, "episode_return": 0.0}
+    big, small = {**row, "lin_err_rms": 2 * LIN_ERR_WARN}, {**row, "lin_err_rms": 0.0}
     with ProgressBar(load_preset("pursuit_evasion_mpc")) as bar:
-        bar(1, {**row, "lin_err_rms": LIN_ERR_WARN / 2})
+        for step in range(LIN_ERR_STREAK - 1):  # spikes shorter than the streak: silent
+            bar(step, big)
+        bar(100, small)
+        for step in range(LIN_ERR_STREAK - 1):
+            bar(200 + step, big)
         assert "warning" not in capsys.readouterr().out
-        bar(2, {**row, "lin_err_rms": 2 * LIN_ERR_WARN})
-        bar(3, {**row, "lin_err_rms": 2 * LIN_ERR_WARN})
+        for step in range(3):
+            bar(300 + step, big)
     out = capsys.readouterr().out
-    assert out.count("linearized MPC update was off by") == 1, out
+    assert out.count("linearized MPC update has been off by") == 1, out
 
 
 @pytest.mark.slow

@@ -75,6 +75,15 @@ def _checkpoint_iteration(run_dir: Path) -> int:
     return json.loads((run_dir / checkpoint.META).read_text())["iteration"]
 
 
+@pytest.fixture(autouse=True)
+def _sigint_as_in_a_terminal():
+    """pytest-xdist workers ignore SIGINT (which ``stop_requests`` respects, as it does under
+    nohup); these tests need it as in a terminal."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 def test_stop_requests_asks_first_raises_second_and_restores_handlers():
     before = {s: signal.getsignal(s) for s in run.STOP_SIGNALS}
     with pytest.raises(run.Stopped) as err:
@@ -146,6 +155,9 @@ def _start(tmp_path, *args):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # pytest-xdist workers ignore SIGINT, and an ignored SIGINT would be inherited (and
+        # respected by marlmpc, as under nohup): give the child a terminal's disposition.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 

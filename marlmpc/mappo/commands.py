@@ -28,16 +28,20 @@ QUICKSTART = {
 }
 
 
-# Linearized MPC update (ppo.mpc_update: linearized): the RMS error of its first-order mean
-# after the update, in policy standard deviations, above which the run warns. An error of
-# e std shifts a sample's log-ratio by about e times its standardized noise, so 0.1 is half
-# the PPO clip of 0.2; measured runs stay below 0.01 (docs/results/training_cost.md).
-LIN_ERR_WARN = 0.1
+# Linearized MPC update (ppo.mpc_update: linearized): the run warns once when the RMS error
+# of its first-order mean after the update, in policy standard deviations, stays above
+# LIN_ERR_WARN for LIN_ERR_STREAK iterations in a row. Measured (docs/results/
+# training_cost.md): pursuit-evasion stays below 0.01; the landing quickstart settings
+# exceed 1 in single iterations (at most 3 in a row, 2.4 in every first iteration) with
+# learning curves inside the re-solving update's seed spread, so spikes alone say nothing;
+# a lasting error of a whole std means the PPO ratios no longer describe the policy.
+LIN_ERR_WARN = 1.0
+LIN_ERR_STREAK = 5
 
 
 class ProgressBar:
     """Rich progress bar fed by ``progress_fn``: steps, world-steps/s, success rate, level;
-    it prints a warning line when the linearized update's error passes ``LIN_ERR_WARN``."""
+    it prints a warning line when the linearized update's error stays above ``LIN_ERR_WARN``."""
 
     def __init__(self, config: TrainConfig, start_step: int = 0):
         from rich.progress import (
@@ -55,7 +59,7 @@ class ProgressBar:
             TimeElapsedColumn(),
             TextColumn("{task.fields[stats]}"),
         )
-        self.warned = False
+        self.warned, self.streak = False, 0
         total = config.iterations * config.world_steps_per_iteration
         self.task = self.progress.add_task(
             config.name, total=total, completed=start_step, stats="compiling..."
@@ -75,12 +79,14 @@ class ProgressBar:
         )
         self.progress.update(self.task, completed=step, stats=stats)
         err = row.get("lin_err_rms", 0.0)
-        if err > LIN_ERR_WARN and not self.warned:
+        self.streak = self.streak + 1 if err > LIN_ERR_WARN else 0
+        if self.streak >= LIN_ERR_STREAK and not self.warned:
             self.warned = True
             self.progress.console.print(
-                f"warning: at {step:,} world-steps the linearized MPC update was off by"
-                f" {err:.2f} policy std (RMS, > {LIN_ERR_WARN}); its ratios are no longer"
-                " close to the exact ones: consider --ppo.mpc-update resolve"
+                f"warning: at {step:,} world-steps the linearized MPC update has been off by"
+                f" more than {LIN_ERR_WARN:g} policy std (RMS, now {err:.2f}) for"
+                f" {self.streak} iterations; its PPO ratios no longer describe the policy:"
+                " consider --ppo.mpc-update resolve"
             )
 
 

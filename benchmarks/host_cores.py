@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 os.environ["XLA_FLAGS"] = (
     os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
@@ -56,16 +55,9 @@ def workload(worlds: int, steps: int):
     return scan, (params, obs, x0, warm)
 
 
-def timed(fn, args, repeats: int) -> float:
-    jax.block_until_ready(fn(*args))
-    tic = time.perf_counter()
-    for _ in range(repeats):
-        out = fn(*args)
-    jax.block_until_ready(out)
-    return (time.perf_counter() - tic) / repeats
-
-
 def main() -> None:
+    from train import timed  # this folder's training benchmark (the script's directory)
+
     from marlmpc import hostcpu
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -86,11 +78,11 @@ def main() -> None:
     core = hostcpu.choose_core()
     rows = []
     hostcpu.set_affinity(ALL)
-    rows.append(("one device, every core", timed(one, args, a.repeats)))
+    rows.append(("one device, every core", timed(one, *args, repeats=a.repeats)))
     hostcpu.set_affinity({core})
-    rows.append((f"one device, pinned to core {core}", timed(one, args, a.repeats)))
+    rows.append((f"one device, pinned to core {core}", timed(one, *args, repeats=a.repeats)))
     hostcpu.set_affinity(ALL)
-    rows.append(("two devices (shard_map), every core", timed(two, args2, a.repeats)))
+    rows.append(("two devices (shard_map), every core", timed(two, *args2, repeats=a.repeats)))
     base = rows[0][1]
     print(f"{a.steps} steps x {a.worlds} worlds x 2 evaders (MPC forward + sensitivities):")
     for label, t in rows:

@@ -27,7 +27,9 @@ import jax.numpy as jnp
 _ALL_CORES = sorted(os.sched_getaffinity(0))
 
 
-def _timed(fn, *args, repeats: int = 1):
+def timed(fn, *args, repeats: int = 1):
+    """Seconds per call of ``fn(*args)`` after one warm-up call (compilation), over
+    ``repeats`` calls; also used by ``host_cores.py``."""
     jax.block_until_ready(fn(*args))
     tic = time.perf_counter()
     for _ in range(repeats):
@@ -89,14 +91,14 @@ def _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_upda
     from marlmpc.mappo.rollout import rollout
 
     cfg, place = algo.config, algo.placement
-    iteration_s = _timed(lambda s: algo.iteration(s)[1], ts, repeats=repeats)
+    iteration_s = timed(lambda s: algo.iteration(s)[1], ts, repeats=repeats)
 
     scales = {n: (s.mean, s.std) for n, s in ts.value_stats.items()}
     roll = jax.jit(
         lambda p, c, k: rollout(env, algo.learners, p, scales, c, k, rollout_len)[1].reward
     )
     with place.rollout():
-        rollout_s = _timed(roll, ts.params, ts.carry, jax.random.key(0), repeats=repeats)
+        rollout_s = timed(roll, ts.params, ts.carry, jax.random.key(0), repeats=repeats)
 
     # The actors alone: forward at the rollout's batch (once per step), forward+backward at
     # the minibatch size (once per minibatch and epoch), per policy group.
@@ -116,7 +118,7 @@ def _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_upda
             fwd = jax.jit(mean)
             tile = lambda z, n: jnp.tile(z, (n // z.shape[0] + 1, 1))[:n]  # noqa: E731
             with place.rollout():
-                mpc_roll += rollout_len * _timed(fwd, p, tile(obs, b), tile(x, b), repeats=3)
+                mpc_roll += rollout_len * timed(fwd, p, tile(obs, b), tile(x, b), repeats=3)
             if mpc_update_mode == "linearized":
                 # Forward solve plus the act_dim adjoints of J, once per rollout step.
                 jac = jax.jit(
@@ -125,12 +127,12 @@ def _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_upda
                     )
                 )
                 with place.rollout():
-                    sens += rollout_len * _timed(jac, p, tile(obs, b), tile(x, b), repeats=3)
+                    sens += rollout_len * timed(jac, p, tile(obs, b), tile(x, b), repeats=3)
                 continue
             grad = jax.jit(jax.grad(lambda p, o, x, mean=mean: mean(p, o, x).sum()))
             n = len(group) * mb
             with place.update():
-                per = _timed(grad, p, tile(obs, n), tile(x, n), repeats=1)
+                per = timed(grad, p, tile(obs, n), tile(x, n), repeats=1)
             mpc_update += ppo.epochs * ppo.minibatches * per
     steps = worlds * rollout_len
     return {

@@ -15,6 +15,14 @@ from marlmpc.cli import main
 MULTI = pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs 2+ cores")
 
 
+def _python(code: str) -> list[str]:
+    """stdout lines of ``code`` run by a fresh Python interpreter."""
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
+    return run.stdout.strip().splitlines()
+
+
 def _thread_cores(tid: int) -> str:
     for line in Path(f"/proc/self/task/{tid}/status").read_text().splitlines():
         if line.startswith("Cpus_allowed_list:"):
@@ -55,9 +63,7 @@ def test_pin_moves_every_thread_in_a_subprocess():
         "        if line.startswith('Cpus_allowed_list:'): cores.add(line.split(':')[1].strip())\n"
         "ev.set(); print(core, sorted(cores))\n"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
-    ).stdout.split("\n")[-2]
+    out = _python(code)[-1]
     core, cores = out.split(" ", 1)
     assert cores == f"['{core}']", out
 
@@ -139,10 +145,7 @@ def test_auto_and_phased_placements_in_a_subprocess():
         "    print(sorted(p.rollout_cores), sorted(p.update_cores),"
         " sorted(os.sched_getaffinity(0)))\n"
     )
-    run = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
-    )
-    lines = run.stdout.strip().splitlines()[-2:]
+    lines = _python(code)[-2:]
     for cpu, line in zip(("auto", "phased"), lines, strict=True):
         roll, upd, allowed = line.split("] [")
         assert len(roll.strip("[]").split(",")) == 1, line

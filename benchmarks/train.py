@@ -9,9 +9,10 @@ update re-solves every sample's MPC; ``linearized``: the rollout also computes t
 sensitivities and the update uses the first-order model). Each is timed, on the same
 compiled functions, with the process's threads on every core (``--cpu all``), on one core
 (``pinned``) and with the rollout on one core and the update on every core (``phased``,
-what ``marlmpc train`` does by default, ``marlmpc.hostcpu``). Run:
-``python benchmarks/train.py [--worlds 128 --rollout 256 --mpc-update resolve linearized
---cpu all pinned phased]``.
+``marlmpc.hostcpu``); ``split`` runs the rollout split by worlds over one CPU device per
+core (``marlmpc.mappo.sharding``, what ``marlmpc train`` does by default) and the update on
+the first. Run: ``python benchmarks/train.py [--worlds 128 --rollout 256 --mpc-update
+resolve linearized --cpu all pinned phased split]``.
 """
 
 from __future__ import annotations
@@ -60,14 +61,19 @@ def measure(
          "actor": {"kind": kind, "mpc_iterations": mpc_iterations}},
     )  # fmt: skip
     env = make(env_name, n_worlds=worlds)
-    algo = MAPPO(env, cfg)
-    ts = algo.init()
-    tic = time.perf_counter()
-    ts, _ = jax.block_until_ready(algo.iteration(ts))
-    compile_s = time.perf_counter() - tic
-    results = []
+    results, algos = [], {}
     for cpu in cpus:
-        algo.placement = _placement(cpu)
+        layout = "split" if cpu == "split" else "one"
+        if layout not in algos:
+            devices = jax.devices() if layout == "split" else None
+            algo = MAPPO(env, cfg, devices=devices)
+            ts = algo.init()
+            tic = time.perf_counter()
+            ts, _ = jax.block_until_ready(algo.iteration(ts))
+            algos[layout] = (algo, ts, time.perf_counter() - tic)
+        algo, ts, compile_s = algos[layout]
+        if layout == "one":
+            algo.placement = _placement(cpu)
         r = _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_update_mode)
         results.append({**r, "cpu": cpu, "compile_s": compile_s})
     return results
@@ -88,17 +94,14 @@ def _placement(cpu: str):
 
 
 def _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_update_mode) -> dict:
-    from marlmpc.mappo.rollout import rollout
-
     cfg, place = algo.config, algo.placement
     iteration_s = timed(lambda s: algo.iteration(s)[1], ts, repeats=repeats)
 
-    scales = {n: (s.mean, s.std) for n, s in ts.value_stats.items()}
-    roll = jax.jit(
-        lambda p, c, k: rollout(env, algo.learners, p, scales, c, k, rollout_len)[1].reward
-    )
+    # The rollout phase as the iteration runs it (split over the devices, if so).
+    if algo.split is not None:
+        ts = jax.device_put(ts, algo.split.replicated())
     with place.rollout():
-        rollout_s = timed(roll, ts.params, ts.carry, jax.random.key(0), repeats=repeats)
+        rollout_s = timed(lambda s: algo._collect_jit(s)[1].reward, ts, repeats=repeats)
 
     # The actors alone: forward at the rollout's batch (once per step), forward+backward at
     # the minibatch size (once per minibatch and epoch), per policy group.
@@ -173,12 +176,15 @@ def main() -> None:
     parser.add_argument(
         "--cpu",
         nargs="+",
-        default=["all", "pinned", "phased"],
-        choices=["all", "pinned", "phased"],
-        help="thread placements to measure: every phase on every core, on one core, or the"
-        " rollout on one core and the update on every core (marlmpc train's default)",
+        default=["all", "pinned", "phased", "split"],
+        choices=["all", "pinned", "phased", "split"],
+        help="placements to measure: every phase on every core, on one core, the rollout on"
+        " one core and the update on every core, or the rollout split by worlds over one"
+        " device per core (marlmpc train's default)",
     )
     args = parser.parse_args()
+    # One CPU device per core, before JAX starts (the split placement uses them all).
+    jax.config.update("jax_num_cpu_devices", len(_ALL_CORES))
     results = []
     for env_name in args.envs:
         runs = [("mlp", None, "resolve")] + [

@@ -285,7 +285,9 @@ def report(
     print(f"wrote {md} and {page}")
 
 
-def quickstart(runs: Path = Path("runs"), minutes: float = 6.0, cpu: str = "all") -> None:
+def quickstart(
+    runs: Path = Path("runs"), minutes: float = 6.0, cpu: str = "all", devices: str = "auto"
+) -> None:
     """Train MPC actors on the landing task's first level, evaluate, plot (<= 10 min on CPU).
 
     Writes runs/quickstart/ (replacing an earlier quickstart): metrics, TensorBoard,
@@ -296,10 +298,12 @@ def quickstart(runs: Path = Path("runs"), minutes: float = 6.0, cpu: str = "all"
         minutes: training wall time (compilation included), before evaluation.
         cpu: CPU cores: 'all', 'auto' (one free core), 'phased' (rollouts on one free
             core, updates on every core) or a core index.
+        devices: split the rollout's worlds over this many devices (one per CPU core);
+            'auto': every device with --cpu all, else 1; 1: no split.
     """
     from marlmpc.mappo.commands import quickstart_command
 
-    sys.exit(quickstart_command(runs, minutes, _placement(cpu)))
+    sys.exit(quickstart_command(runs, minutes, _placement(cpu), devices))
 
 
 def _train_command() -> Callable[..., None]:
@@ -309,16 +313,20 @@ def _train_command() -> Callable[..., None]:
     from marlmpc.mappo.config import TrainConfig
     from marlmpc.mappo.presets import load_preset, preset_names
 
-    presets = tyro.extras.subcommand_type_from_defaults(
-        {name: load_preset(name) for name in preset_names()}, prefix_names=False
-    )
+    configs = {name: load_preset(name) for name in preset_names()}
+    presets = tyro.extras.subcommand_type_from_defaults(configs, prefix_names=False)
+    # The default must be one of the presets' own objects: tyro lays any other default over
+    # the preset it picks (``train landing_mlp`` then trained TrainConfig's defaults).
+    # ``main`` refuses a ``train`` without a preset or --resume, so it is never trained.
+    first = next(iter(configs.values()))
 
     def train(
-        config: TrainConfig = TrainConfig(name=""),  # noqa: B008 - "no preset named"
+        config: TrainConfig = first,
         resume: tyro.conf.CascadeSubcommandArgs[Path | None] = None,
         force: tyro.conf.CascadeSubcommandArgs[bool] = False,
         runs: tyro.conf.CascadeSubcommandArgs[Path] = Path("runs"),
         cpu: tyro.conf.CascadeSubcommandArgs[str] = "all",
+        devices: tyro.conf.CascadeSubcommandArgs[str] = "auto",
     ) -> None:
         """Train MAPPO: marlmpc train PRESET [--field value ...] | marlmpc train --resume RUN.
 
@@ -336,10 +344,13 @@ def _train_command() -> Callable[..., None]:
             cpu: CPU cores: 'all' (every core), 'auto' (one free core: start a second run
                 to use another), 'phased' (rollouts on one free core, updates on every
                 core) or a core index.
+            devices: split the rollout's worlds over this many devices (one per CPU
+                core); 'auto': every device dividing the worlds with --cpu all, else 1;
+                1: no split.
         """
         from marlmpc.mappo.commands import train_command
 
-        sys.exit(train_command(config, resume, force, runs, _placement(cpu)))
+        sys.exit(train_command(config, resume, force, runs, _placement(cpu), devices))
 
     train.__annotations__ = {
         **train.__annotations__,
@@ -433,15 +444,32 @@ def main(argv: list[str] | None = None) -> None:
         print(f"marlmpc {__version__}")
         return
     _quiet_third_party()
+    # One JAX CPU device per core, before anything computes: training splits its worlds
+    # over them (marlmpc.mappo.sharding); every other command runs on the first.
+    from marlmpc.mappo.sharding import cpu_devices_flag
+
+    cpu_devices_flag()
     commands = _commands()
     if not commands or not args or args[:1] in (["-h"], ["--help"]):
         _print_help(commands)
         if args and args[0] not in ("-h", "--help"):
             sys.exit(f"marlmpc: unknown command {args[0]!r}")
         return
+    if args[0] == "train" and not _names_preset_or_resume(args[1:]):
+        from marlmpc.mappo.presets import preset_names
+
+        sys.exit("marlmpc train: name a preset (" + ", ".join(preset_names()) + ") or --resume")
     import tyro
 
     tyro.extras.subcommand_cli_from_dict(commands, args=args, description=_DESCRIPTION)
+
+
+def _names_preset_or_resume(args: list[str]) -> bool:
+    """Whether ``marlmpc train ARGS`` picks a preset, resumes a run or asks for help."""
+    from marlmpc.mappo.presets import preset_names
+
+    names = set(preset_names())
+    return any(a in names or a in ("-h", "--help") or a.startswith("--resume") for a in args)
 
 
 def _print_help(commands: dict[str, Callable[..., object]]) -> None:

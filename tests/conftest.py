@@ -18,6 +18,10 @@ if _worker.startswith("gw") and _worker[2:].isdigit():
 
 import jax  # noqa: E402 - after the affinity, so that XLA's threads inherit it
 
+# Two CPU devices, as ``marlmpc train`` makes on a 2-core host: the world-split tests need
+# them; everything else runs on the first.
+jax.config.update("jax_num_cpu_devices", 2)
+
 _CACHE = Path(__file__).resolve().parents[1] / ".cache" / "jax"
 _CACHE.mkdir(parents=True, exist_ok=True)
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))

@@ -1,5 +1,6 @@
 """``marlmpc train`` end to end: presets, field overrides, run directory rules, resume."""
 
+import os
 import subprocess
 import sys
 
@@ -8,10 +9,15 @@ import pytest
 from marlmpc.mappo.run import read_metrics
 
 
-def marlmpc(*args, cwd=None):
+def marlmpc(*args, cwd=None, env=None):
     code = "import sys; from marlmpc.cli import main; main(sys.argv[1:])"
     return subprocess.run(
-        [sys.executable, "-c", code, *args], capture_output=True, text=True, cwd=cwd, timeout=600
+        [sys.executable, "-c", code, *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=600,
+        env=None if env is None else {**os.environ, **env},
     )
 
 
@@ -22,6 +28,31 @@ def test_bad_preset_and_field_names_are_named():
     assert out.returncode != 0 and "--ppo.learning-rate" in out.stderr + out.stdout
     out = marlmpc("train")
     assert out.returncode != 0 and "name a preset" in out.stderr
+
+
+def test_bad_device_counts_are_named_before_a_run_directory_is_made(tmp_path):
+    two = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    for count, why in (("3", "asked for 3 devices"), ("two", "'auto' or a count")):
+        out = marlmpc("train", "landing_mlp", "--devices", count, "--runs", str(tmp_path), env=two)
+        assert out.returncode != 0 and "--devices" in out.stderr and why in out.stderr
+    out = marlmpc("train", "landing_mlp", "--ppo.n-worlds", "9", "--ppo.minibatches", "1",
+                  "--devices", "2", "--runs", str(tmp_path), env=two)  # fmt: skip
+    assert out.returncode != 0 and "9 worlds do not split over 2 devices" in out.stderr
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.integration
+def test_train_splits_the_worlds_over_two_devices(tmp_path):
+    small = ["--ppo.n-worlds", "8", "--ppo.rollout-length", "16", "--ppo.minibatches", "2"]
+    small += ["--ppo.epochs", "1", "--actor.hidden", "16", "--critic.hidden", "16"]
+    args = ["train", "landing_mlp", "--name", "split", *small, "--total-world-steps", "256"]
+    two = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    out = marlmpc(*args, "--runs", str(tmp_path), env=two)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "rollout split by worlds over 2 cpu devices" in out.stdout
+    assert [r["iteration"] for r in read_metrics(tmp_path / "split")] == [1.0, 2.0]
+    res = marlmpc("train", "--resume", str(tmp_path / "split"), "--devices", "1", env=two)
+    assert res.returncode == 0 and "split by worlds" not in res.stdout, res.stderr[-2000:]
 
 
 @pytest.mark.slow
@@ -84,3 +115,21 @@ def test_mpc_cost_of_the_quickstart_reaches_each_agents_actor_and_bad_groups_are
     bad = load_preset("landing_mpc", {"actor": {"mpc_cost": {"wings": {"weight_init": 0.5}}}})
     with pytest.raises(ValueError, match="mpc_cost: unknown groups \\['wings'\\]"):
         Learners.build(make_env(bad), bad.actor, bad.critic)
+
+
+@pytest.mark.parametrize("preset", ["landing_mlp", "pursuit_evasion_mpc"])
+def test_a_named_preset_trains_its_own_settings(monkeypatch, preset):
+    """Regression: tyro laid the command's default config over the first preset, so
+    ``train landing_mlp`` trained TrainConfig's defaults under an empty name."""
+    import tyro
+
+    from marlmpc import cli
+    from marlmpc.mappo import commands
+    from marlmpc.mappo.presets import load_preset
+
+    got = {}
+    monkeypatch.setattr(commands, "train_command", lambda config, *a: got.setdefault("c", config))
+    with pytest.raises(SystemExit):
+        tyro.cli(cli._train_command(), args=[preset, "--seed", "3"])
+    want = load_preset(preset, {"seed": 3})
+    assert got["c"] == want and got["c"].name == preset

@@ -29,6 +29,7 @@ jittable ``reset`` / ``step`` functions take and return. Agent-keyed dicts follo
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -107,6 +108,25 @@ def register(name: str) -> Callable[[Callable[..., MultiAgentEnv]], Callable[...
         return factory
 
     return deco
+
+
+def with_worlds(env: MultiAgentEnv, n_worlds: int) -> MultiAgentEnv:
+    """The same environment (same class and config) with ``n_worlds`` worlds.
+
+    Training splits its worlds over devices by running this smaller copy on each shard
+    (``marlmpc.mappo.sharding``). Works for environments whose constructor takes the fields
+    of their ``cfg`` dataclass as keywords, as every registered one does, and for
+    environments that are themselves dataclasses with an ``n_worlds`` field.
+    """
+    if n_worlds == env.n_worlds:
+        return env
+    if dataclasses.is_dataclass(env) and "n_worlds" in {f.name for f in dataclasses.fields(env)}:
+        return dataclasses.replace(env, n_worlds=n_worlds)
+    cfg = getattr(env, "cfg", None)
+    if cfg is None or not dataclasses.is_dataclass(cfg):
+        raise TypeError(f"{type(env).__name__} has no config dataclass `cfg` to resize")
+    fields = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.init}
+    return type(env)(**{**fields, "n_worlds": n_worlds})
 
 
 def registered() -> tuple[str, ...]:

@@ -96,6 +96,7 @@ def train_command(
     force: bool,
     runs: Path,
     placement: Placement | None = None,
+    devices: int | str = 1,
 ) -> int:
     """Train ``config`` into ``runs/<name>`` or continue ``resume``; returns the exit code
     (0 done, 1 diverged or no usable checkpoint, 128 + signal number when stopped by one)."""
@@ -112,7 +113,9 @@ def train_command(
             sys.exit(f"marlmpc train: cannot resume {run_dir}: no checkpoint ({where} is missing)")
         config = run.load_run_config(run_dir)
         start = _checkpoint_step(run_dir / checkpoint.META)
+        chosen = _devices(devices, config, placement)
     else:
+        chosen = _devices(devices, config, placement)  # before the run directory is made
         try:
             run_dir = run.prepare_run_dir(config, runs, force=force)
         except FileExistsError as err:
@@ -122,7 +125,12 @@ def train_command(
     try:
         with ProgressBar(config, start) as bar:
             result = run.run_training(
-                config, run_dir, resume=resume is not None, progress_fn=bar, placement=placement
+                config,
+                run_dir,
+                resume=resume is not None,
+                progress_fn=bar,
+                placement=placement,
+                devices=chosen,
             )
     except (run.TrainingDiverged, checkpoint.CheckpointError) as err:
         print(f"marlmpc train: {err}", file=sys.stderr)
@@ -171,7 +179,24 @@ def plot_training_curve(run_dir: Path) -> Path:
     return path
 
 
-def quickstart_command(runs: Path, minutes: float, placement: Placement | None = None) -> int:
+def _devices(count: int | str, config: TrainConfig, placement: Placement | None) -> list:
+    """The devices the rollout's worlds split over (``sharding.choose_devices``); says so,
+    and exits naming the problem on a bad ``count``."""
+    from marlmpc.mappo.sharding import choose_devices
+
+    try:
+        one_core = placement is not None and placement.moves
+        devices = choose_devices(count, config.ppo.n_worlds, one_core)
+    except ValueError as err:
+        sys.exit(f"marlmpc: --devices: {err}")
+    if len(devices) > 1:
+        print(f"rollout split by worlds over {len(devices)} {devices[0].platform} devices")
+    return devices
+
+
+def quickstart_command(
+    runs: Path, minutes: float, placement: Placement | None = None, devices: int | str = 1
+) -> int:
     """Train MPC actors on landing level 1 for ``minutes``, evaluate, plot, print paths."""
     import jax
 
@@ -180,13 +205,16 @@ def quickstart_command(runs: Path, minutes: float, placement: Placement | None =
     from marlmpc.mappo.presets import load_preset
 
     config = load_preset(QUICKSTART_PRESET, {**QUICKSTART, "max_minutes": minutes})
+    chosen = _devices(devices, config, placement)
     run_dir = run.prepare_run_dir(config, runs, force=True)
     print(f"quickstart: MPC actors (drone + rover) on landing level 1 for {minutes:g} min")
     tic = time.perf_counter()
     sized = dataclasses.replace(config, total_world_steps=_steps_guess(config))
     try:
         with ProgressBar(sized) as bar:
-            result = run.run_training(config, run_dir, progress_fn=bar, placement=placement)
+            result = run.run_training(
+                config, run_dir, progress_fn=bar, placement=placement, devices=chosen
+            )
     except KeyboardInterrupt as err:
         how = str(err) if isinstance(err, run.Stopped) else "interrupted"
         print(f"{how}: the quickstart's checkpoint is in {run_dir}")

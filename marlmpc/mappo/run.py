@@ -19,7 +19,7 @@ import shutil
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -214,6 +214,7 @@ def run_training(
     progress_fn: Callable[[int, dict[str, float]], None] | None = None,
     max_iterations: int | None = None,
     placement: Placement | None = None,
+    devices: Sequence[jax.Device] | None = None,
 ) -> RunResult:
     """Train (or continue) the run in ``run_dir`` (made by ``prepare_run_dir``).
 
@@ -227,6 +228,8 @@ def run_training(
         max_iterations: stop after this many iterations in total (also checkpointing).
         placement: CPU cores of the rollout and update phases (``marlmpc.hostcpu``; None:
             as the process runs).
+        devices: split the rollout's worlds over these devices (``marlmpc.mappo.
+            sharding``; None or one: no split).
 
     Raises:
         TrainingDiverged: a loss became NaN; the last good state is in the checkpoint.
@@ -241,7 +244,7 @@ def run_training(
     # Read (and verify) the checkpoint first: a broken one fails before the compilation.
     saved = checkpoint.read(run_dir) if resume else None
     if algo is None:
-        algo = MAPPO(make_env(config) if env is None else env, config, placement)
+        algo = MAPPO(make_env(config) if env is None else env, config, placement, devices)
     elif _core(algo.config) != _core(config):
         raise ValueError("algo was built from a config that differs in training settings")
     state = algo.init(jax.random.key(config.seed))

@@ -9,14 +9,15 @@ logging or file I/O happens here (see ``marlmpc.mappo.run``).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import jax
 import jax.numpy as jnp
 from flax import struct
+from jax.sharding import PartitionSpec
 
 from marlmpc.envs import curriculum as cur
-from marlmpc.envs.base import MultiAgentEnv
+from marlmpc.envs.base import MultiAgentEnv, with_worlds
 from marlmpc.hostcpu import Placement
 from marlmpc.mappo.config import TrainConfig
 from marlmpc.mappo.gae import gae
@@ -24,6 +25,7 @@ from marlmpc.mappo.learners import Learners, trainable
 from marlmpc.mappo.losses import masked_mean
 from marlmpc.mappo.normalization import RunningStats
 from marlmpc.mappo.rollout import Carry, Transition, rollout, values_of
+from marlmpc.mappo.sharding import AXIS, WorldLayout, WorldSplit
 from marlmpc.mappo.update import Batch, make_optimizers, update
 
 
@@ -41,9 +43,21 @@ class TrainState:
 
 
 class MAPPO:
-    """Multi-agent PPO with a centralized critic per policy group (the paper's MAPPO)."""
+    """Multi-agent PPO with a centralized critic per policy group (the paper's MAPPO).
 
-    def __init__(self, env: MultiAgentEnv, config: TrainConfig, placement: Placement | None = None):
+    ``devices``: run the rollout split by worlds over these devices (``marlmpc.mappo.
+    sharding``; at least two, and they must divide ``ppo.n_worlds``); None or one device:
+    everything on the default device. ``placement``: which CPU cores each phase's threads
+    may use (``marlmpc.hostcpu``).
+    """
+
+    def __init__(
+        self,
+        env: MultiAgentEnv,
+        config: TrainConfig,
+        placement: Placement | None = None,
+        devices: Sequence[jax.Device] | None = None,
+    ):
         ppo = config.ppo
         if (ppo.n_worlds * ppo.rollout_length) % ppo.minibatches:
             raise ValueError(
@@ -66,12 +80,33 @@ class MAPPO:
         total_steps = config.iterations * ppo.epochs * ppo.minibatches
         self.optimizers = make_optimizers(self.learners, ppo, total_steps)
         self.placement = Placement() if placement is None else placement
+        self.split = None
+        if devices is not None and len(devices) > 1:
+            if ppo.n_worlds % len(devices):
+                raise ValueError(
+                    f"ppo.n_worlds = {ppo.n_worlds} does not split over {len(devices)} devices;"
+                    " use a multiple of the device count or one device"
+                )
+            self.split = WorldSplit(devices)
+            self._shard_env = with_worlds(env, ppo.n_worlds // len(devices))
+            self._carry_layout = WorldLayout.of(
+                jax.eval_shape(lambda k: self._fresh_carry(env, k), jax.random.key(0)),
+                jax.eval_shape(lambda k: self._fresh_carry(self._shard_env, k), jax.random.key(0)),
+                env.n_worlds,
+                self._shard_env.n_worlds,
+            )
         self._collect_jit = jax.jit(self._collect)
         self._learn_jit = jax.jit(self._learn)
 
     def iteration(self, ts: TrainState) -> tuple[TrainState, dict]:
         """One iteration: the rollout (and its values) then the update, two jitted phases,
-        each on the cores of ``self.placement`` (``marlmpc.hostcpu``)."""
+        each on the cores of ``self.placement`` (``marlmpc.hostcpu``); with a world split the
+        rollout runs on every device and the update on the first."""
+        if self.split is not None:
+            ts = jax.device_put(ts, self.split.replicated())
+            collected = self._collect_jit(ts)
+            ts, collected = jax.device_put((ts, collected), self.split.devices[0])
+            return self._learn_jit(ts, collected)
         if not self.placement.moves:
             return self._learn_jit(ts, self._collect_jit(ts))
         with self.placement.rollout():
@@ -86,15 +121,7 @@ class MAPPO:
         k_params, k_env, key = jax.random.split(key, 3)
         params = self.learners.init(k_params)
         opt_state = {n: self.optimizers[n].init(trainable(params[n])) for n in self.learners.names}
-        obs, env_state = self.env.reset(k_env)
-        env_state = self.env.set_level(env_state, self.config.level)
-        w = self.env.n_worlds
-        carry = Carry(
-            env_state=env_state,
-            obs=obs,
-            active={a: jnp.ones((w,), bool) for a in self.env.agents},
-            warm={a: self.learners.actors[n].cold_start(w) for n, _, a in self.learners.members()},
-        )
+        carry = self._fresh_carry(self.env, k_env)
         stats = {n: RunningStats.init() for n in self.learners.names}
         state = TrainState(
             params=params,
@@ -106,6 +133,18 @@ class MAPPO:
             iteration=jnp.zeros((), jnp.int32),
         )
         return self.place(state)
+
+    def _fresh_carry(self, env: MultiAgentEnv, key: jax.Array) -> Carry:
+        """Freshly reset worlds of ``env`` at the configured level, MPC warm starts cold."""
+        obs, env_state = env.reset(key)
+        env_state = env.set_level(env_state, self.config.level)
+        w = env.n_worlds
+        return Carry(
+            env_state=env_state,
+            obs=obs,
+            active={a: jnp.ones((w,), bool) for a in env.agents},
+            warm={a: self.learners.actors[n].cold_start(w) for n, _, a in self.learners.members()},
+        )
 
     @staticmethod
     def place(state: TrainState) -> TrainState:
@@ -122,19 +161,30 @@ class MAPPO:
     def _collect(self, ts: TrainState) -> tuple:
         """The rollout phase: (carry, transitions, last values, next key, update key)."""
         key, k_roll, k_upd = jax.random.split(ts.key, 3)
-        scales = self._scales(ts.value_stats)
-        carry, traj = rollout(
-            self.env,
-            self.learners,
-            ts.params,
-            scales,
-            ts.carry,
-            k_roll,
-            self.config.ppo.rollout_length,
-        )
-        state = self.env.global_state(carry.env_state)
-        last = values_of(self.learners, ts.params, scales, state)
+        shared = (ts.params, self._scales(ts.value_stats))
+        if self.split is None:
+            carry, traj, last = self._rollout(self.env, shared, ts.carry, k_roll)
+        else:
+
+            def local(shared, carry, key):
+                carry, traj, last = self._rollout(self._shard_env, shared, carry, key)
+                return carry, (traj, last)
+
+            # (T, W, ...) transitions and {agent: (W,)} last values are split by worlds.
+            rest = (PartitionSpec(None, AXIS), PartitionSpec(AXIS))
+            carry, (traj, last) = self.split.run(
+                local, shared, ts.carry, k_roll, self._carry_layout, rest
+            )
         return carry, traj, last, key, k_upd
+
+    def _rollout(self, env: MultiAgentEnv, shared: tuple, carry: Carry, key: jax.Array):
+        """(final carry, transitions, values of the final states) of ``env``'s worlds."""
+        params, scales = shared
+        carry, traj = rollout(
+            env, self.learners, params, scales, carry, key, self.config.ppo.rollout_length
+        )
+        last = values_of(self.learners, params, scales, env.global_state(carry.env_state))
+        return carry, traj, last
 
     def _learn(self, ts: TrainState, collected: tuple) -> tuple[TrainState, dict]:
         """The update phase on the rollout of ``_collect``: GAE, PPO, statistics,

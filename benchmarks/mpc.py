@@ -4,7 +4,8 @@ For both models, batch 1 / 256 / 4096 (``--quick``: 1 and 256), float32 and floa
 forward (solve, first control) and forward+backward (gradient of a scalar of u0 with
 respect to every cost field and x0) times, the MLP's at the same batch and dtype, their
 ratios and the JIT compile times. Run with ``python benchmarks/mpc.py`` or
-``marlmpc bench mpc``.
+``marlmpc bench mpc``. ``--tail 16 32`` instead compares the forward solve with each
+``SolverSettings.tail`` against none (iterates and speed).
 """
 
 from __future__ import annotations
@@ -113,6 +114,48 @@ def bench(kind: str, batch: int, dtype_name: str, repeats: int) -> dict:
     )
 
 
+def bench_tail(kind: str, batch: int, tails: list[int | None], repeats: int) -> list[dict]:
+    """Forward solve (float32) with each ``SolverSettings.tail``, against none: ms and
+    whether every problem took the same iterations to the same controls."""
+    from marlmpc.mpc.ocp import SolverSettings
+
+    ocp, x0, cost = _problems(kind, batch, jnp.float32)
+    rows, base = [], None
+    for tail in [None, *tails]:
+        settings = SolverSettings(tail=tail)
+        fn = jax.jit(lambda x, c, settings=settings: solve(ocp, x, c, settings=settings))
+        _, ms = _time(lambda x, c, fn=fn: fn(x, c).u, x0, cost, repeats=repeats)
+        sol = fn(x0, cost)
+        base = sol if base is None else base
+        rows.append(dict(
+            kind=kind, batch=batch, tail=tail, fwd=ms,
+            same_iterations=bool(jnp.all(sol.iterations == base.iterations)),
+            max_du=float(jnp.max(jnp.abs(sol.u - base.u))),
+            mean_iterations=float(jnp.mean(base.iterations)),
+            max_iterations=int(jnp.max(base.iterations)),
+        ))  # fmt: skip
+    return rows
+
+
+def main_tail(tails: list[int | None], repeats: int, batches=(128, 256)) -> list[dict]:
+    print("forward solve, float32: SolverSettings.tail vs none (the whole batch iterates)")
+    print(f"{'model':<10}{'batch':>6}{'tail':>6}{'fwd ms':>9}{'speed-up':>9}{'same its':>9}"
+          f"{'max |du|':>10}{'its mean/max':>14}")  # fmt: skip
+    rows = []
+    for kind in ("rover", "quadrotor"):
+        for batch in batches:
+            rs = bench_tail(kind, batch, tails, repeats)
+            rows += rs
+            for r in rs:
+                print(
+                    f"{kind:<10}{batch:>6}{str(r['tail']):>6}{r['fwd']:>9.3f}"
+                    f"{rs[0]['fwd'] / r['fwd']:>8.2f}x{str(r['same_iterations']):>9}"
+                    f"{r['max_du']:>10.1e}{r['mean_iterations']:>8.1f}/{r['max_iterations']}",
+                    flush=True,
+                )
+    return rows
+
+
 def main(quick: bool = False, repeats: int = 20, clock: str = "wall") -> list[dict]:
     """Run the benchmark and print its table (times on ``clock``); returns the rows."""
     global CLOCK
@@ -151,5 +194,16 @@ if __name__ == "__main__":
         default="wall",
         help="wall time, or process CPU time (summed over threads; use on a shared machine)",
     )
+    parser.add_argument(
+        "--tail",
+        nargs="+",
+        type=int,
+        default=None,
+        help="only compare these SolverSettings.tail values with none (batches 128, 256)",
+    )
     args = parser.parse_args()
-    main(quick=args.quick, repeats=args.repeats, clock=args.clock)
+    if args.tail:
+        CLOCK = args.clock
+        main_tail(args.tail, args.repeats)
+    else:
+        main(quick=args.quick, repeats=args.repeats, clock=args.clock)

@@ -98,8 +98,14 @@ def _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_upda
     iteration_s = timed(lambda s: algo.iteration(s)[1], ts, repeats=repeats)
 
     # The rollout phase as the iteration runs it (split over the devices, if so).
+    parallel_update = None
     if algo.split is not None:
         ts = jax.device_put(ts, algo.split.replicated())
+        # The update data parallel instead (XLA partitions it over the devices from the
+        # rollout's world-split arrays, one gradient over all of them); the iteration runs
+        # it on the first device, which was faster.
+        collected = jax.block_until_ready(algo._collect_jit(ts))
+        parallel_update = timed(lambda s, c: algo._learn_jit(s, c)[1], ts, collected)
     with place.rollout():
         rollout_s = timed(lambda s: algo._collect_jit(s)[1].reward, ts, repeats=repeats)
 
@@ -149,6 +155,7 @@ def _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_upda
         "mpc_in_rollout_s": mpc_roll,
         "mpc_in_update_s": mpc_update,
         "sensitivities_s": sens,
+        "data_parallel_update_s": parallel_update,
     }
 
 
@@ -209,6 +216,12 @@ def main() -> None:
                     f" {r['sensitivities_s']:.2f})  compile {r['compile_s']:.0f} s",
                     flush=True,
                 )
+                if r["data_parallel_update_s"] is not None:
+                    print(
+                        f"{'':16s} update data parallel over the devices instead:"
+                        f" {r['data_parallel_update_s']:.2f} s (on the first device:"
+                        f" {r['update_s']:.2f} s)"
+                    )
         ours = results[start:]
         for cpu in args.cpu:
             mlp = next(r for r in ours if r["actor"] == "mlp" and r["cpu"] == cpu)

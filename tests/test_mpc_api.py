@@ -59,6 +59,32 @@ def test_warm_start_and_pytree():
     assert int(jnp.max(warm.iterations)) <= int(jnp.max(cold.iterations))
 
 
+def test_the_tail_batch_gives_every_problem_the_same_iterates():
+    """Stragglers continuing as a small batch (SolverSettings.tail) change no problem's
+    iterates, only which converged problems keep being evaluated."""
+    ocp = quadrotor_ocp(horizon=2, dt=0.02)
+    rng = np.random.default_rng(1)
+    x0 = jnp.asarray(rng.uniform(-0.5, 0.5, (48, 12)), jnp.float32)
+    yref = rng.uniform(-1, 1, (48, 2, 16))
+    yref[..., 12:] = rng.uniform(ocp.u_lower, ocp.u_upper, (48, 2, 4))
+    cost = LSCost(
+        yref=jnp.asarray(yref, jnp.float32),
+        W=jnp.asarray(10.0 ** rng.uniform(-2, 2, (48, 2, 16)), jnp.float32),
+        yref_N=jnp.zeros(12),
+        W_N=jnp.ones(12),
+    )
+    run = lambda tail: jax.jit(  # noqa: E731
+        lambda x, c: solve(ocp, x, c, settings=SolverSettings(tail=tail))
+    )(x0, cost)
+    whole, tail = run(None), run(8)
+    its = np.asarray(whole.iterations)
+    # The tail batch ran: at some iteration 1 to 8 problems were still iterating.
+    assert any(0 < np.sum(its > k) <= 8 for k in range(its.max()))
+    np.testing.assert_array_equal(tail.iterations, whole.iterations)
+    np.testing.assert_array_equal(tail.converged, whole.converged)
+    np.testing.assert_allclose(tail.u, whole.u, atol=1e-6)
+
+
 def test_chunked_solve_equals_one_batch():
     """Chunks (the last one padded) give the same solutions and gradients as one batch."""
     ocp = rover_ocp()

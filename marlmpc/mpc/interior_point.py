@@ -215,45 +215,48 @@ def newton_step(q, H, g, rows: _Rows, s, z, dtype, nonlinear: np.ndarray | None 
     return dv, ds, dz, alpha
 
 
-def initial_iterate(ocp: OCP, v0: jax.Array, params: condense.Params, scale: jax.Array) -> Iterate:
-    """Slacks max(-g, 0.1) and unit multipliers at the starting controls v0 (B, n)."""
-    _, _, g, _ = model(ocp, v0, params, scale)
+def start(ocp: OCP, v0: jax.Array, params: condense.Params) -> tuple[Iterate, jax.Array]:
+    """The first iterate at the starting controls v0 (B, n) and the objective scale (B,).
+
+    One model evaluation gives both: the scale makes the largest Gauss-Newton Hessian entry
+    one; slacks start at max(-g, 0.1), multipliers at one.
+    """
+    ones = jnp.ones((v0.shape[0],), v0.dtype)
+    _, H, g, _ = model(ocp, v0, params, ones)
+    top = jnp.max(jnp.abs(jnp.diagonal(H, axis1=1, axis2=2)), axis=1)
+    scale = jax.lax.stop_gradient(1.0 / jnp.clip(top, 1e-8, 1e8))
     s = jnp.maximum(-g, 0.1)
-    z = jnp.ones_like(s)
     B = v0.shape[0]
-    return Iterate(
+    it = Iterate(
         v=v0,
         s=s,
-        z=z,
+        z=jnp.ones_like(s),
         done=jnp.zeros((B,), bool),
         iterations=jnp.zeros((B,), jnp.int32),
         kkt=jnp.full((B,), jnp.inf, v0.dtype),
     )
-
-
-def objective_scale(ocp: OCP, v0: jax.Array, params: condense.Params) -> jax.Array:
-    """Per-problem factor (B,) making the largest Gauss-Newton Hessian entry one."""
-    ones = jnp.ones((v0.shape[0],), v0.dtype)
-    _, H, _, _ = model(ocp, v0, params, ones)
-    top = jnp.max(jnp.abs(jnp.diagonal(H, axis1=1, axis2=2)), axis=1)
-    return jax.lax.stop_gradient(1.0 / jnp.clip(top, 1e-8, 1e8))
+    return it, scale
 
 
 def run(ocp: OCP, v0: jax.Array, params: condense.Params, settings: SolverSettings):
-    """Solve B problems from v0 (B, n): returns the final Iterate and the objective scale."""
+    """Solve B problems from v0 (B, n): returns the final Iterate and the objective scale.
+
+    Problems iterate independently; the batch only decides when the loop stops. Once at
+    most ``settings.tail`` problems still iterate, they go on as a batch of that size (the
+    converged ones no longer cost a model evaluation each), so every problem gets the same
+    iterates as in one loop over the whole batch.
+    """
     dtype = v0.dtype
     tol = settings.tolerance(dtype)
     step_tol = settings.step_tolerance(dtype)
     floor = _caps(dtype)[3]
-    scale = objective_scale(ocp, v0, params)
-    it0 = initial_iterate(ocp, v0, params, scale)
+    it0, scale = start(ocp, v0, params)
     nonlinear = nonlinear_rows(ocp)
     # The slack of an h row must not collapse below kappa: its linearization error can
     # exceed it, and the fraction-to-boundary rule would then freeze the iterate.
     s_floor = floor if nonlinear is None else jnp.where(nonlinear, _caps(dtype)[4], floor)
 
-    def body(carry):
-        it, k = carry
+    def step(it: Iterate, params: condense.Params, scale: jax.Array) -> Iterate:
         q, H, g, rows = model(ocp, it.v, params, scale)
         kkt = kkt_residual(q, rows, g, it.s, it.z)
         exact = None
@@ -278,7 +281,7 @@ def run(ocp: OCP, v0: jax.Array, params: condense.Params, settings: SolverSettin
         keep = lambda old, upd: jnp.where(  # noqa: E731
             (finite & ~done).reshape((-1,) + (1,) * (old.ndim - 1)), upd, old
         )
-        new = Iterate(
+        return Iterate(
             v=keep(it.v, new.v),
             s=keep(it.s, new.s),
             z=keep(it.z, new.z),
@@ -286,15 +289,31 @@ def run(ocp: OCP, v0: jax.Array, params: condense.Params, settings: SolverSettin
             iterations=new.iterations,
             kkt=jnp.where(finite, kkt, jnp.inf),
         )
-        return new, k + 1
 
-    # At most settings.iterations steps; the loop ends early once every problem is frozen
-    # (under an outer vmap it runs to the slowest problem).
-    def cond(carry):
-        it, k = carry
-        return (k < settings.iterations) & ~jnp.all(it.done)
+    def loop(it: Iterate, k, params, scale, more: int):
+        """Iterate until the bound, or until at most ``more`` problems still iterate."""
 
-    it, _ = jax.lax.while_loop(cond, body, (it0, jnp.asarray(0, jnp.int32)))
+        def cond(carry):
+            it, k = carry
+            return (k < settings.iterations) & (jnp.sum(~it.done) > more)
+
+        def body(carry):
+            it, k = carry
+            return step(it, params, scale), k + 1
+
+        return jax.lax.while_loop(cond, body, (it, k))
+
+    B = v0.shape[0]
+    tail = settings.tail
+    if tail is None or tail >= B:
+        it, _ = loop(it0, jnp.asarray(0, jnp.int32), params, scale, 0)
+    else:
+        it, k = loop(it0, jnp.asarray(0, jnp.int32), params, scale, tail)
+        # The (at most tail) problems still iterating first, then converged ones (frozen).
+        idx = jnp.argsort(it.done, stable=True)[:tail]
+        pick = lambda tree: jax.tree.map(lambda a: a[idx], tree)  # noqa: E731
+        sub, _ = loop(pick(it), k, pick(params), scale[idx], 0)
+        it = jax.tree.map(lambda a, b: a.at[idx].set(b), it, sub)
     q, _, g, rows = model(ocp, it.v, params, scale)
     kkt = kkt_residual(q, rows, g, it.s, it.z)
     kkt = jnp.where(jnp.isfinite(kkt), kkt, jnp.inf)

@@ -114,6 +114,10 @@ class SolverSettings:
         chunk: problems per chunk of the forward solve (None: the whole batch at once).
             A batch runs until its slowest problem has converged; chunks run one after
             another, each stopping at its own slowest problem (``marlmpc.mpc.chunking``).
+        tail: once at most this many problems of a chunk still iterate, they go on as a
+            batch of this size and the converged ones stop costing work (None: the whole
+            chunk iterates to its slowest problem). The iterates are the same either way;
+            measured in ``benchmarks/mpc.py``.
     """
 
     iterations: int = 30
@@ -121,6 +125,7 @@ class SolverSettings:
     step_tol: float | None = None
     backward_reg: float | None = None
     chunk: int | None = 256
+    tail: int | None = 32
 
     def tolerance(self, dtype: jnp.dtype) -> float:
         if self.tol is not None:

@@ -125,7 +125,7 @@ class SolverSettings:
     step_tol: float | None = None
     backward_reg: float | None = None
     chunk: int | None = 256
-    tail: int | None = 32
+    tail: int | None = 16
 
     def tolerance(self, dtype: jnp.dtype) -> float:
         if self.tol is not None:

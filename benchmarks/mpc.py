@@ -5,7 +5,8 @@ forward (solve, first control) and forward+backward (gradient of a scalar of u0 
 respect to every cost field and x0) times, the MLP's at the same batch and dtype, their
 ratios and the JIT compile times. Run with ``python benchmarks/mpc.py`` or
 ``marlmpc bench mpc``. ``--tail 16 32`` instead compares the forward solve with each
-``SolverSettings.tail`` against none (iterates and speed).
+``SolverSettings.tail`` against none (iterates and speed); ``--iteration`` times one
+interior-point iteration against its model evaluation.
 """
 
 from __future__ import annotations
@@ -137,6 +138,31 @@ def bench_tail(kind: str, batch: int, tails: list[int | None], repeats: int) -> 
     return rows
 
 
+def main_iteration(repeats: int, batches=(32, 128, 256)) -> None:
+    """One interior-point iteration against its model evaluation (the linearization of the
+    dynamics), quadrotor at the paper's N = 2, dt 0.02 s, float32: the slope of 1 vs 11
+    fixed iterations, and the model alone."""
+    from marlmpc.mpc import condense, interior_point
+    from marlmpc.mpc.ocp import SolverSettings
+
+    print("quadrotor N = 2, float32: ms per interior-point iteration and per model evaluation")
+    ocp = quadrotor_ocp(horizon=2, dt=0.02)
+    for batch in batches:
+        _, x0, cost = _problems("quadrotor", batch, jnp.float32)
+        p = condense.Params(x0, cost.yref[:, :2], cost.W[:, :2], cost.yref_N, cost.W_N)
+        v0 = jnp.zeros((batch, ocp.n_controls), jnp.float32)
+        ms = {}
+        for k in (1, 11):  # tol 0: exactly k iterations
+            st = SolverSettings(iterations=k, tol=0.0, step_tol=0.0, tail=None)
+            fn = jax.jit(lambda v, p, st=st: interior_point.run(ocp, v, p, st)[0].v)
+            ms[k] = _time(fn, v0, p, repeats=repeats)[1]
+        ones = jnp.ones((batch,), jnp.float32)
+        model = jax.jit(lambda v, p, ones=ones: interior_point.model(ocp, v, p, ones)[1])
+        m = _time(model, v0, p, repeats=repeats)[1]
+        per = (ms[11] - ms[1]) / 10
+        print(f"batch {batch:>4}: iteration {per:.3f} ms, model {m:.3f} ms ({m / per:.0%})")
+
+
 def main_tail(tails: list[int | None], repeats: int, batches=(128, 256)) -> list[dict]:
     print("forward solve, float32: SolverSettings.tail vs none (the whole batch iterates)")
     print(f"{'model':<10}{'batch':>6}{'tail':>6}{'fwd ms':>9}{'speed-up':>9}{'same its':>9}"
@@ -195,6 +221,9 @@ if __name__ == "__main__":
         help="wall time, or process CPU time (summed over threads; use on a shared machine)",
     )
     parser.add_argument(
+        "--iteration", action="store_true", help="only time an iteration against its model"
+    )
+    parser.add_argument(
         "--tail",
         nargs="+",
         type=int,
@@ -202,8 +231,10 @@ if __name__ == "__main__":
         help="only compare these SolverSettings.tail values with none (batches 128, 256)",
     )
     args = parser.parse_args()
-    if args.tail:
-        CLOCK = args.clock
+    CLOCK = args.clock
+    if args.iteration:
+        main_iteration(args.repeats)
+    elif args.tail:
         main_tail(args.tail, args.repeats)
     else:
         main(quick=args.quick, repeats=args.repeats, clock=args.clock)

@@ -25,6 +25,13 @@ def _shard(layout: WorldLayout, tree, d: int, n: int):
     return layout.as_shard(leaves)
 
 
+def _numbers(x) -> np.ndarray:
+    """An array's values; a PRNG key's key data (crazyflow keeps one in its state)."""
+    if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
+        x = jax.random.key_data(x)
+    return np.asarray(x)
+
+
 def _check_devices_run_their_own_worlds(algo: MAPPO):
     """The split rollout equals, per device d, the one-device rollout of d's worlds on the
     smaller env with the key folded with d."""
@@ -43,9 +50,11 @@ def _check_devices_run_their_own_worlds(algo: MAPPO):
             jax.tree.map(lambda x, part=part: x[part], last),
         )
         for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
-            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
+            np.testing.assert_allclose(_numbers(a), _numbers(b), rtol=1e-5, atol=1e-6)
     # The two devices' worlds are not copies of each other.
-    assert not np.allclose(np.asarray(traj.action["b"][:, :n]), np.asarray(traj.action["b"][:, n:]))
+    agent = algo.env.agents[-1]
+    acts = np.asarray(traj.action[agent])
+    assert not np.allclose(acts[:, :n], acts[:, n:])
 
 
 def test_world_layout_splits_the_leaves_that_hold_worlds_and_shares_the_rest():
@@ -79,6 +88,22 @@ def test_split_rollout_of_linearized_mpc_actors_and_its_training_iteration():
     ts, m = algo.iteration(algo.init())
     assert int(ts.iteration) == 1 and np.isfinite(float(m["loss"]))
     assert np.isfinite(float(m["lin_err_rms"]))
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("env_name", ["pursuit_evasion", "rover_landing"])
+def test_split_rollout_of_the_crazyflow_envs_is_each_device_running_its_own_worlds(env_name):
+    """The real envs: their shared state leaves (level, simulator settings) stay the same
+    on both devices, and each device's worlds are the smaller env's rollout."""
+    from marlmpc.mappo.config import TrainConfig, override
+
+    cfg = override(TrainConfig(), {
+        "env": env_name,
+        "ppo": {"n_worlds": 4, "rollout_length": 8, "minibatches": 2, "epochs": 1},
+        "actor": {"kind": "mlp", "hidden": [16, 16]}, "critic": {"hidden": [16, 16]},
+    })  # fmt: skip
+    algo = MAPPO(make(env_name, n_worlds=4), cfg, devices=jax.devices()[:2])
+    _check_devices_run_their_own_worlds(algo)
 
 
 def test_split_needs_worlds_divisible_by_the_devices_and_enough_devices():

@@ -26,7 +26,7 @@ ppo:
   lr_end: 1.0e-05
   normalize_advantages: true
   normalize_values: true
-  mpc_update: resolve
+  mpc_update: linearized
   normalize_inputs: false
 actor:
   kind: mpc

@@ -46,3 +46,25 @@ def test_critic_and_bad_sizes():
     assert v.shape == (9,)
     with pytest.raises(ValueError, match="MLP sizes"):
         mlp_init(jax.random.key(0), (3, 0, 2))
+
+
+def test_discrete_mlp_actor_is_a_categorical_over_one_hot_actions():
+    from marlmpc.policies import distributions
+
+    actor = MLPActor(obs_dim=6, act_dim=5, hidden=(16,), discrete=True)
+    params = actor.init(jax.random.key(0))
+    assert set(params) == {"net"}  # no log-std to train
+    params["net"]["layers"][-1]["b"] = jnp.array([0.0, 1.0, 2.0, -1.0, 0.5])
+    out = actor(params, jnp.zeros((4, 6)), None, ())
+    assert out.discrete and out.mean.shape == (4, 5)
+    logits = np.asarray(out.mean)
+    p = np.exp(logits) / np.exp(logits).sum(-1, keepdims=True)
+    mode = distributions.sample(out, jax.random.key(1), deterministic=True)
+    np.testing.assert_array_equal(mode, np.eye(5)[[2, 2, 2, 2]])
+    np.testing.assert_allclose(distributions.log_prob(out, mode), np.log(p[:, 2]), rtol=1e-5)
+    np.testing.assert_allclose(distributions.entropy(out), -(p * np.log(p)).sum(-1), rtol=1e-5)
+    # Draws are one-hot with the categorical's frequencies.
+    big = out.replace(mean=jnp.broadcast_to(out.mean[:1], (20000, 5)))
+    draws = np.asarray(distributions.sample(big, jax.random.key(2)))
+    assert np.all(draws.sum(-1) == 1)
+    np.testing.assert_allclose(draws.mean(0), p[0], atol=0.01)

@@ -7,7 +7,8 @@ jittable ``reset`` / ``step`` functions take and return. Agent-keyed dicts follo
 ``obs, state = env.reset(key)``
     ``obs[agent]``: (n_worlds, obs_dim[agent]) float32.
 ``obs, state, rewards, dones, infos = env.step(key, state, actions)``
-    ``actions[agent]``: (n_worlds, act_dim[agent]) in [-1, 1].
+    ``actions[agent]``: (n_worlds, act_dim[agent]) in [-1, 1] (one-hot for an agent whose
+    spec is ``discrete``).
     ``rewards[agent]``: (n_worlds,); ``dones[agent]``: (n_worlds,) bool, true once the
     agent is inactive (dead) or its world's episode ended this step; ``dones["__all__"]``:
     (n_worlds,) episode ended this step. Worlds whose episode ended are reset inside
@@ -52,6 +53,8 @@ class AgentSpec:
         log_std_init: (act_dim,) published initial log-std of the agent's Gaussian policy.
         mpc_cost: name of the agent's published MPC cost parameterization
             (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``); None: ``mpc_model``'s.
+        discrete: the agent chooses one of ``act_dim`` actions, received as a one-hot
+            (act_dim,) vector (MLP actors only; ``action_low``/``high`` are then 0 / 1).
     """
 
     obs_dim: int
@@ -62,6 +65,7 @@ class AgentSpec:
     mpc_state_dim: int
     log_std_init: tuple[float, ...] = (-0.5,)
     mpc_cost: str | None = None
+    discrete: bool = False
 
 
 class MultiAgentEnv(Protocol):
@@ -137,9 +141,17 @@ def registered() -> tuple[str, ...]:
 def make(name: str, **overrides: Any) -> MultiAgentEnv:
     """Build a registered environment; ``overrides`` are keyword fields of its config.
 
+    ``"jaxmarl:<name>"`` builds the JaxMARL environment ``<name>`` under this contract
+    (``marlmpc.envs.jaxmarl_bridge``; needs the ``jaxmarl`` extra).
+
     Raises:
         KeyError: ``name`` is not registered (the message lists the known names).
     """
+    if name.startswith("jaxmarl:"):
+        from marlmpc.envs.jaxmarl_bridge import PREFIX, from_jaxmarl
+
+        return from_jaxmarl(name[len(PREFIX) :], **overrides)
     if name not in _REGISTRY:
-        raise KeyError(f"unknown environment {name!r}; known: {', '.join(registered())}")
+        known = ", ".join(registered())
+        raise KeyError(f"unknown environment {name!r}; known: {known}, or jaxmarl:<name>")
     return _REGISTRY[name](**overrides)

@@ -42,7 +42,9 @@ def make_actor(config: ActorConfig, spec: AgentSpec):
     log_std = spec.log_std_init if config.log_std_init is None else config.log_std_init
     log_std = tuple(float(v) for v in np.broadcast_to(np.asarray(log_std, float), (spec.act_dim,)))
     if config.kind == "mlp":
-        return MLPActor(spec.obs_dim, spec.act_dim, tuple(config.hidden), log_std)
+        return MLPActor(spec.obs_dim, spec.act_dim, tuple(config.hidden), log_std, spec.discrete)
+    if config.kind == "mpc" and spec.discrete:
+        raise ValueError("actor.kind 'mpc' needs continuous actions; this env's are discrete")
     if config.kind == "mpc":
         from marlmpc.policies.mpc_actor import make_mpc_actor
 

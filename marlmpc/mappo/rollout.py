@@ -15,7 +15,7 @@ from flax import struct
 
 from marlmpc.envs.base import MultiAgentEnv
 from marlmpc.mappo.learners import Learners
-from marlmpc.policies import gaussian_log_prob
+from marlmpc.policies import distributions
 
 
 @struct.dataclass
@@ -35,7 +35,7 @@ class Transition:
     obs: dict
     mpc_x0: dict
     warm: dict
-    action: dict  # raw Gaussian sample, (W, act_dim)
+    action: dict  # raw Gaussian sample (or one-hot choice), (W, act_dim)
     log_prob: dict  # (W,)
     value: dict  # (W,) V(s_t), return units
     reward: dict  # (W,)
@@ -73,7 +73,7 @@ def rollout(
     """Run ``length`` steps of all worlds; returns the final carry and stacked transitions.
 
     ``value_scale``: {group: (mean, std)} of the critic's value normalization;
-    ``deterministic``: act with the Gaussian means (evaluation) instead of samples.
+    ``deterministic``: act with the distributions' modes (evaluation) instead of samples.
     """
 
     def one_step(c: Carry, k):
@@ -94,9 +94,8 @@ def rollout(
         act_keys = jax.random.split(k_act, len(env.agents))
         for agent, ka in zip(env.agents, act_keys, strict=True):
             out = outs[agent]
-            noise = jax.random.normal(ka, out.mean.shape, out.mean.dtype)
-            actions[agent] = out.mean + (0.0 if deterministic else jnp.exp(out.log_std) * noise)
-            logps[agent] = gaussian_log_prob(out.mean, out.log_std, actions[agent])
+            actions[agent] = distributions.sample(out, ka, deterministic)
+            logps[agent] = distributions.log_prob(out, actions[agent])
             warms[agent], conv[agent] = out.warm, out.converged
         env_actions = {a: jnp.clip(u, -1.0, 1.0) for a, u in actions.items()}
         obs, env_state, rewards, _, infos = env.step(k_env, c.env_state, env_actions)

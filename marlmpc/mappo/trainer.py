@@ -252,8 +252,8 @@ class MAPPO:
             returns[a] = (ret[a] - s.mean) / s.std
             value[a] = (traj.value[a] - s.mean) / s.std
         batch = Batch.of(traj, advantage, returns, value)
-        # (T, W, ...) -> (T * W, ...)
-        return jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+        # (T, W, ...) -> (T * W, ...), spelled out: an agent without an MPC has (T, W, 0).
+        return jax.tree.map(lambda x: x.reshape((x.shape[0] * x.shape[1],) + x.shape[2:]), batch)
 
     def _linearization_error(self, params: dict, batch: Batch, n: int = 256) -> dict:
         """How far the first-order MPC model is off after the update, on a fixed subsample of

@@ -16,7 +16,7 @@ from flax import struct
 from marlmpc.mappo.config import PPOConfig
 from marlmpc.mappo.learners import Learners, trainable
 from marlmpc.mappo.losses import actor_loss, critic_loss, masked_mean
-from marlmpc.policies import gaussian_entropy, gaussian_log_prob
+from marlmpc.policies import distributions
 
 
 @struct.dataclass
@@ -67,8 +67,8 @@ def joint_loss(
         outs = learners.act(params, name, batch.obs, batch.mpc_x0, batch.warm, lin=lin)
         for index, agent in enumerate(group):
             out = outs[agent]
-            logp = gaussian_log_prob(out.mean, out.log_std, batch.action[agent])
-            entropy = gaussian_entropy(out.log_std, logp.shape)
+            logp = distributions.log_prob(out, batch.action[agent])
+            entropy = distributions.entropy(out)
             mask = batch.valid[agent]
             l_actor, stats = actor_loss(
                 logp,

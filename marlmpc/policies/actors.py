@@ -1,4 +1,5 @@
-"""The MLP Gaussian actor (MA-AC-MLP) and the centralized critic.
+"""The MLP actor (MA-AC-MLP; Gaussian, or categorical for discrete actions) and the
+centralized critic.
 
 Every actor maps ``(params, obs, mpc_x0, warm)`` to an :class:`ActorOutput`; the MLP actor
 ignores ``mpc_x0`` and ``warm``, so MAPPO treats both actor types alike.
@@ -20,37 +21,46 @@ class ActorOutput:
     """One actor evaluation on a batch of B observations.
 
     Attributes:
-        mean: (B, act_dim) Gaussian mean in normalized action units.
-        log_std: (act_dim,) state-independent log standard deviation.
+        mean: (B, act_dim) Gaussian mean in normalized action units, or the logits of the
+            categorical policy when ``discrete``.
+        log_std: (act_dim,) state-independent log standard deviation (zeros, unused, when
+            ``discrete``).
         warm: pytree of (B, ...) arrays to warm-start the next call (``()`` for the MLP).
         converged: (B,) bool, whether the MPC converged (always true for the MLP).
+        discrete: static; actions are one-hot choices (``marlmpc.policies.distributions``).
     """
 
     mean: jax.Array
     log_std: jax.Array
     warm: object
     converged: jax.Array
+    discrete: bool = struct.field(pytree_node=False, default=False)
 
 
 @dataclass(frozen=True)
 class MLPActor:
-    """Gaussian policy whose mean is an MLP of the observation (the paper's MA-AC-MLP).
+    """Gaussian policy whose mean is an MLP of the observation (the paper's MA-AC-MLP), or,
+    with ``discrete``, a categorical policy whose logits are that MLP's output.
 
     Attributes:
         obs_dim: observation length.
         act_dim: action length (normalized to [-1, 1] by the env).
         hidden: hidden layer widths, e.g. (256, 256), (512, 512) or (512, 512, 512).
         log_std_init: initial value of the learned, state-independent log-std (one for all
-            actions, or one per action).
+            actions, or one per action); not used when ``discrete``.
+        discrete: choose one of ``act_dim`` actions (one-hot) instead of a Gaussian vector.
     """
 
     obs_dim: int
     act_dim: int
     hidden: tuple[int, ...] = (256, 256)
     log_std_init: float | tuple[float, ...] = -0.5
+    discrete: bool = False
 
     def init(self, key: jax.Array) -> dict:
         net = mlp_init(key, (self.obs_dim, *self.hidden, self.act_dim), out_gain=0.01)
+        if self.discrete:
+            return {"net": net}
         log_std = jnp.broadcast_to(jnp.asarray(self.log_std_init, jnp.float32), (self.act_dim,))
         return {"net": net, "log_std": log_std}
 
@@ -63,7 +73,10 @@ class MLPActor:
         """obs (B, obs_dim) -> ActorOutput; ``mpc_x0`` and ``warm`` are unused."""
         del mpc_x0, warm
         mean = mlp_apply(params["net"], obs)
-        return ActorOutput(mean, params["log_std"], (), jnp.ones(mean.shape[:-1], bool))
+        converged = jnp.ones(mean.shape[:-1], bool)
+        if self.discrete:
+            return ActorOutput(mean, jnp.zeros((self.act_dim,)), (), converged, discrete=True)
+        return ActorOutput(mean, params["log_std"], (), converged)
 
 
 @dataclass(frozen=True)

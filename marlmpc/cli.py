@@ -50,12 +50,14 @@ def _commands() -> dict[str, Callable[..., object]]:
 
 
 def _task(fn: Callable[..., object], *args: object):
-    """Run ``fn(*args)``; a missing run, checkpoint or result, or an unusable checkpoint,
-    exits with its one-line message."""
+    """Run ``fn(*args)``; a missing run, checkpoint or result, an unusable checkpoint, or an
+    env without evaluation exits with its one-line message."""
+    from marlmpc.eval.outcomes import NoEvaluation
+
     try:
         return fn(*args)
-    except FileNotFoundError as e:
-        sys.exit(f"marlmpc: {e}")
+    except (FileNotFoundError, NoEvaluation) as e:
+        sys.exit(f"marlmpc: {e.args[0] if isinstance(e, NoEvaluation) else e}")
     except ValueError as e:
         from marlmpc.mappo.checkpoint import CheckpointError
 

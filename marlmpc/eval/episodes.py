@@ -20,6 +20,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from marlmpc.mappo.learners import Learners
+from marlmpc.policies import distributions
 
 Array = jax.Array
 # step_summary(env, infos) -> (sums, finals): dicts of (W,) arrays of one step.
@@ -42,14 +43,15 @@ class Controller:
 
 
 def learned_controller(env: Any, learners: Learners) -> Controller:
-    """The trained actors acting with their Gaussian means (the deterministic policy)."""
+    """The trained actors acting with their distributions' modes (the deterministic policy:
+    Gaussian means, or the most likely choice of a discrete actor)."""
 
     def act(params, obs, env_state, warm):
         x0 = env.mpc_state(env_state)
         actions, new_warm = {}, {}
         for name in learners.names:
             for agent, out in learners.act(params, name, obs, x0, warm).items():
-                actions[agent] = jnp.clip(out.mean, -1.0, 1.0)
+                actions[agent] = jnp.clip(distributions.sample(out, None, True), -1.0, 1.0)
                 new_warm[agent] = out.warm
         return actions, new_warm
 

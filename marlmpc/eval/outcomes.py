@@ -70,10 +70,15 @@ def landing_summary(env: Any, infos: dict) -> tuple[dict, dict]:
 SUMMARIES = {"pursuit_evasion": pursuit_summary, "rover_landing": landing_summary}
 
 
+class NoEvaluation(LookupError):
+    """The env has no outcome table (only the paper's two tasks have one)."""
+
+
 def summary_for(env_name: str):
-    """The step summary of a registered env; raises naming the supported ones."""
+    """The step summary of a registered env; raises NoEvaluation naming the supported ones."""
     if env_name not in SUMMARIES:
-        raise KeyError(f"no evaluation summary for env {env_name!r}; known: {', '.join(SUMMARIES)}")
+        known = ", ".join(SUMMARIES)
+        raise NoEvaluation(f"no evaluation of env {env_name!r} (its outcomes); known: {known}")
     return SUMMARIES[env_name]
 
 

@@ -153,3 +153,7 @@ def test_marlmpc_train_runs_the_preset_on_a_jaxmarl_env_split_over_two_devices(t
     assert [int(r["world_steps"]) for r in rows] == [2048, 4096, 6144]
     assert all(float(r["episode_return"]) < 0 for r in rows)  # MPE rewards are costs
     assert train_command(config, tmp_path / config.name, False, tmp_path, None, 1) == 0
+    from marlmpc import cli
+
+    with pytest.raises(SystemExit, match="no evaluation of env 'jaxmarl:MPE_simple_spread_v3'"):
+        cli.evaluate(tmp_path / config.name, episodes=2)

@@ -1,0 +1,37 @@
+"""The shipped policies under ``pretrained/`` load on a fresh clone and still win (land) as
+often as the results pages quote.
+
+Each policy's quoted figure is its deterministic rate on 500 seeded episodes (seed 1, the
+results page's command); here 64 other seeded episodes (seed 0) must reach that figure
+minus 3 binomial standard deviations of a 64-episode rate, sqrt(p (1 - p) / 64): a fresh
+draw of episodes, not the same ones, so only a policy that got worse fails.
+"""
+
+import math
+from pathlib import Path
+
+import pytest
+
+from marlmpc.eval.evaluate import evaluate_run
+
+PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
+EPISODES = 64
+
+# name: (env's success key in the outcome table, level, quoted rate on 500 episodes)
+SHIPPED = {
+    "pe_mpc_256x2": ("evader_win_rate", 10, 0.816),
+}
+
+
+def test_every_shipped_policy_is_tested():
+    assert sorted(p.name for p in PRETRAINED.iterdir() if p.is_dir()) == sorted(SHIPPED)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_policy_reaches_its_quoted_rate(name):
+    key, level, quoted = SHIPPED[name]
+    report, _ = evaluate_run(PRETRAINED / name, episodes=EPISODES, level=level, seed=0)
+    assert report["level"] == level
+    margin = 3 * math.sqrt(quoted * (1 - quoted) / EPISODES)
+    assert report["table"][key] >= quoted - margin, (report["table"][key], quoted, margin)

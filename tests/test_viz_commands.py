@@ -209,3 +209,26 @@ def test_report_gathers_tables_and_embedded_figures(run_dir):
     assert "](tiny_mass_sweep.png)" in text  # copied: the report folder is self-contained
     html = page.read_text()
     assert html.count("data:image/png;base64,") == 4 and "<table>" in html
+
+
+def test_seeds_of_one_setting_plot_as_one_band(tmp_path):
+    from marlmpc.viz.curves import seed_band
+    from marlmpc.viz.tasks import group_seeds
+
+    dirs = []
+    for name, seed, hidden in [("m_s0", 0, [16]), ("m_s1", 1, [16]), ("w_s0", 0, [32])]:
+        config = override(_config(name), {"seed": seed, "actor": {"hidden": hidden}})
+        dirs.append(run.prepare_run_dir(config, tmp_path))
+    groups = group_seeds(dirs)
+    assert groups == {"MLP 16x1": dirs[:2], "MLP 32x1": dirs[2:]}
+    short = _metrics_rows(8)
+    other = [{**r, "success_rate": 1.0 - r["success_rate"]} for r in _metrics_rows()]
+    steps, mean, lo, hi = seed_band([short, other], "success_rate")
+    assert len(steps) == 12
+    # Iteration 1 had no episode: the rate counts as 0 until one ends.
+    np.testing.assert_allclose(lo[:3], [0.0, 0.1, 0.2])
+    np.testing.assert_allclose(hi[:3], [0.0, 0.9, 0.8])
+    np.testing.assert_allclose(mean[8:], [0.2, 0.1, 0.0, 0.0], atol=1e-12)  # one seed left
+    fig = training_curves_figure({"two seeds": [short, other], "one": short})
+    assert [len(ax.get_lines()) for ax in fig.axes] == [2, 2, 2]
+    assert all(len(ax.collections) == 1 for ax in fig.axes)  # one band per panel

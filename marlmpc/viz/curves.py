@@ -40,19 +40,75 @@ def level_advances(rows: Rows) -> np.ndarray:
     return steps[up]
 
 
+def seed_band(
+    group: list[Rows], name: str, window: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Column ``name`` of runs that differ only in their seed, aligned by iteration.
+
+    Each run's column is smoothed on its own (iterations without an ended episode are
+    skipped for rate columns and carry the last value); returns (world_steps, mean, low,
+    high) over the runs that reached each iteration (low/high: the seeds' range).
+    """
+    longest = max(group, key=len)
+    steps = column(longest, "world_steps")
+    values = np.full((len(group), len(steps)), np.nan)
+    for i, rows in enumerate(group):
+        x = column(rows, name)
+        if name in RATE_COLUMNS:
+            has = np.asarray([r.get("episodes", 1.0) > 0 for r in rows])
+            x = _carry_forward(np.where(has, x, np.nan))
+            x = np.where(np.isnan(x), 0.0, x)
+        values[i, : len(x)] = x if name == "level" else smooth(x, window)
+    with np.errstate(all="ignore"):
+        return steps, np.nanmean(values, 0), np.nanmin(values, 0), np.nanmax(values, 0)
+
+
+RATE_COLUMNS = ("episode_return", "success_rate")
+"""Columns defined only in iterations in which an episode ended."""
+
+
+def _carry_forward(x: np.ndarray) -> np.ndarray:
+    out = x.copy()
+    for i in range(1, len(out)):
+        if np.isnan(out[i]):
+            out[i] = out[i - 1]
+    return out
+
+
 def training_curves_figure(
-    runs: dict[str, Rows], success_label: str = "success rate", window: int = 5
+    runs: dict[str, Rows | list[Rows]], success_label: str = "success rate", window: int = 5
 ) -> Figure:
     """Figure 3: three stacked panels (mean total reward, success rate, curriculum level)
-    against environment (world) steps, one line per run."""
+    against environment (world) steps, one line per run; an entry that is a list of runs
+    (seeds) is drawn as their mean with the seeds' range as a band."""
     fig = new_figure(7.0, 7.5)
     axes = fig.subplots(3, 1, sharex=True)
-    for label, rows in runs.items():
+    for i, (label, rows) in enumerate(runs.items()):
+        color = f"C{i % 10}"
+        if rows and isinstance(rows[0], list):
+            for ax, name in zip(axes, ("episode_return", "success_rate", "level"), strict=True):
+                steps, mean, lo, hi = seed_band(rows, name, window)
+                seeds = f"{label} ({len(rows)} seeds)"
+                if name == "level":
+                    ax.step(steps, mean, where="post", color=color, label=seeds)
+                    ax.fill_between(steps, lo, hi, step="post", color=color, alpha=0.2, lw=0)
+                else:
+                    ax.plot(steps, mean, color=color, label=seeds)
+                    ax.fill_between(steps, lo, hi, color=color, alpha=0.2, lw=0)
+            continue
         done = _with_episodes(rows)
         steps = column(done, "world_steps")
-        axes[0].plot(steps, smooth(column(done, "episode_return"), window), label=label)
-        axes[1].plot(steps, smooth(column(done, "success_rate"), window), label=label)
-        axes[2].step(column(rows, "world_steps"), column(rows, "level"), where="post", label=label)
+        axes[0].plot(
+            steps, smooth(column(done, "episode_return"), window), color=color, label=label
+        )
+        axes[1].plot(steps, smooth(column(done, "success_rate"), window), color=color, label=label)
+        axes[2].step(
+            column(rows, "world_steps"),
+            column(rows, "level"),
+            where="post",
+            color=color,
+            label=label,
+        )
     axes[0].set_ylabel("mean total reward")
     axes[1].set_ylabel(success_label)
     axes[1].set_ylim(-0.02, 1.02)
@@ -65,19 +121,27 @@ def training_curves_figure(
 
 
 def success_levels_figure(
-    runs: dict[str, Rows], success_label: str = "landing rate", window: int = 10
+    runs: dict[str, Rows | list[Rows]], success_label: str = "landing rate", window: int = 10
 ) -> Figure:
     """Figure 7: success rate per run, smoothed (solid) over the raw values (faint), with
-    dashed vertical lines at each run's level advances."""
+    dashed vertical lines at each run's level advances; a list of runs (seeds) is drawn as
+    the mean of their smoothed rates with the seeds' range as a band."""
     fig = new_figure(7.0, 3.8)
     ax = fig.subplots()
     for i, (label, rows) in enumerate(runs.items()):
-        color = f"C{i}"
-        done = _with_episodes(rows)
-        steps, rate = column(done, "world_steps"), column(done, "success_rate")
-        ax.plot(steps, rate, color=color, alpha=0.25, lw=0.8)
-        ax.plot(steps, smooth(rate, window), color=color, lw=1.8, label=label)
-        for x in level_advances(rows):
+        color = f"C{i % 10}"
+        if rows and isinstance(rows[0], list):
+            steps, mean, lo, hi = seed_band(rows, "success_rate", window)
+            ax.fill_between(steps, lo, hi, color=color, alpha=0.2, lw=0)
+            ax.plot(steps, mean, color=color, lw=1.8, label=f"{label} ({len(rows)} seeds)")
+            advances = np.concatenate([level_advances(r) for r in rows])
+        else:
+            done = _with_episodes(rows)
+            steps, rate = column(done, "world_steps"), column(done, "success_rate")
+            ax.plot(steps, rate, color=color, alpha=0.25, lw=0.8)
+            ax.plot(steps, smooth(rate, window), color=color, lw=1.8, label=label)
+            advances = level_advances(rows)
+        for x in advances:
             ax.axvline(x, color=color, ls="--", lw=0.9, alpha=0.7)
     ax.set_xlabel("environment steps (steps x worlds)")
     ax.set_ylabel(success_label)

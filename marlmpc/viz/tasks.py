@@ -78,21 +78,60 @@ def sweep_compare(a: Path, b: Path, out: Path | None, episodes: int, seed: int) 
     return save(fig, Path(out) if out else eval_dir(a) / "mass_sweep_compare.png")
 
 
+SEED_FREE = ("name", "seed", "max_minutes", "total_world_steps", "checkpoint_every")
+"""TrainConfig fields in which runs of one setting may differ: seeds of a setting plot as
+one band."""
+
+
+def group_seeds(run_dirs: list[Path]) -> dict[str, list[Path]]:
+    """Runs grouped by their config without ``SEED_FREE`` fields, in first-seen order.
+
+    A group's label is its actor in the paper's terms ("MPC 256x2", "MLP 512x2"), or, where
+    two groups share one, the first run's name.
+    """
+    import dataclasses
+    import json
+
+    from marlmpc.eval.bench import net_size
+    from marlmpc.mappo.run import load_run_config
+
+    groups: dict[str, list[Path]] = {}
+    actors: dict[str, str] = {}
+    for run in run_dirs:
+        config = load_run_config(run)
+        setting = {k: v for k, v in dataclasses.asdict(config).items() if k not in SEED_FREE}
+        key = json.dumps(setting, sort_keys=True, default=str)
+        groups.setdefault(key, []).append(Path(run))
+        kind = "MPC" if config.actor.kind == "mpc" else "MLP"
+        actors[key] = f"{kind} {net_size(config.actor.hidden)}"
+    labels = list(actors.values())
+    return {
+        actors[k] if labels.count(actors[k]) == 1 else runs[0].name: runs
+        for k, runs in groups.items()
+    }
+
+
 def run_plots(run_dirs: list[Path], out_dir: Path | None = None) -> list[Path]:
-    """Figure 3 (training_curves.png) and Figure 7 (success_rate.png) of the runs."""
+    """Figure 3 (training_curves.png) and Figure 7 (success_rate.png) of the runs; runs
+    that differ only in their seed are one curve with the seeds' range as a band."""
     from marlmpc.mappo.run import load_run_config, read_metrics
     from marlmpc.viz.curves import success_levels_figure, training_curves_figure
     from marlmpc.viz.figures import save
 
     if not run_dirs:
         raise ValueError("plot needs at least one run directory")
-    runs, envs = {}, set()
+    envs = set()
     for run in run_dirs:
-        metrics = Path(run) / "metrics.csv"
-        if not metrics.exists():
+        if not (Path(run) / "metrics.csv").exists():
             raise FileNotFoundError(f"{run} has no metrics.csv: nothing to plot")
-        runs[Path(run).name] = read_metrics(run)
         envs.add(load_run_config(run).env)
+    runs = {}
+    for label, group in group_seeds(run_dirs).items():
+        rows = [read_metrics(r) for r in group]
+        if len(group) == 1:
+            runs[group[0].name] = rows[0]
+        else:
+            runs[label] = rows
     label = success_label(envs.pop()) if len(envs) == 1 else "success rate"
     out_dir = Path(out_dir) if out_dir else eval_dir(run_dirs[0])
     return [

@@ -161,3 +161,23 @@ def test_iteration_returns_a_state_of_the_same_types(algo):
     new, _ = algo.iteration(state)
     types = lambda s: [jax.typeof(x) for x in jax.tree.leaves(s)]  # noqa: E731
     assert types(new) == types(state)
+
+
+def test_stop_at_a_level_or_a_world_step_count_keeps_the_lr_schedule(tmp_path):
+    """Every episode succeeds and a block is two iterations: level 3 is reached after the
+    fourth of 8 iterations; stop_world_steps stops after three."""
+    env = ToyEnv(n_worlds=8, goal_radius=1.3)
+    config = toy_config(curriculum_block_world_steps=256, total_world_steps=8 * 16 * 8)
+    algo = MAPPO(env, config)
+    for changes, iterations, why in [
+        ({"stop_level": 3}, 4, "reached level 3"),
+        ({"stop_world_steps": 3 * 128}, 3, "reached 384 world-steps"),
+    ]:
+        stop = override(config, {"name": why.replace(" ", "_"), **changes})
+        run_dir = run.prepare_run_dir(stop, tmp_path)
+        result = run.run_training(stop, run_dir, env=env, algo=algo)
+        assert (int(result.state.iteration), result.stopped) == (iterations, why)
+        # Resuming with the goal still set stops at once; the schedule spans all 8.
+        again = run.run_training(stop, run_dir, resume=True, env=env, algo=algo)
+        assert int(again.state.iteration) == iterations and again.stopped == why
+    assert algo.config.iterations == 8

@@ -120,6 +120,12 @@ class TrainConfig:
     """Training length in world-steps (steps x worlds); paper, pursuit-evasion: 2M x 128."""
     max_minutes: float | None = None
     """Stop (and checkpoint) after this much wall time, if set."""
+    stop_level: int | None = None
+    """Stop (and checkpoint) once the curriculum has advanced to this level, if set; the
+    learning-rate schedule still spans ``total_world_steps`` (resume to go on)."""
+    stop_world_steps: int | None = None
+    """Stop (and checkpoint) at this many world-steps, if set; unlike a smaller
+    ``total_world_steps`` it leaves the learning-rate schedule as it is."""
     seed: int = 0
     """Seed of every random draw of the run."""
     checkpoint_every: int = 10

@@ -101,7 +101,8 @@ class RunResult:
         algo: the MAPPO instance (env, learners).
         state: the last good TrainState.
         metrics: the last iteration's metrics row.
-        stopped: "done" or "time_limit" (a stop signal raises Stopped instead).
+        stopped: "done", "time_limit", "reached level K" or "reached N world-steps" (a stop
+            signal raises Stopped instead).
     """
 
     algo: MAPPO
@@ -190,7 +191,26 @@ def read_metrics(run_dir: Path) -> list[dict[str, float]]:
 
 def _core(config: TrainConfig) -> TrainConfig:
     """The config with the fields that do not change the compiled iteration reset."""
-    return dataclasses.replace(config, name="", seed=0, checkpoint_every=1, max_minutes=None)
+    return dataclasses.replace(
+        config,
+        name="",
+        seed=0,
+        checkpoint_every=1,
+        max_minutes=None,
+        stop_level=None,
+        stop_world_steps=None,
+    )
+
+
+def _goal_reached(config: TrainConfig, state: TrainState) -> str | None:
+    """Why the run stops before its next iteration (``stop_level``, ``stop_world_steps``)."""
+    level = int(state.curriculum.level)
+    if config.stop_level is not None and level >= config.stop_level:
+        return f"reached level {level}"
+    steps = int(state.iteration) * config.world_steps_per_iteration
+    if config.stop_world_steps is not None and steps >= config.stop_world_steps:
+        return f"reached {steps} world-steps"
+    return None
 
 
 def _save(run_dir: Path, algo: MAPPO, state: TrainState) -> None:
@@ -267,6 +287,10 @@ def run_training(
     with stop_requests() as stop:
         try:
             while int(state.iteration) < last:
+                goal = _goal_reached(config, state)
+                if goal:
+                    stopped = goal
+                    break
                 tic = time.perf_counter()
                 new_state, metrics = algo.iteration(state)
                 metrics = {k: float(v) for k, v in jax.device_get(metrics).items()}
@@ -299,6 +323,7 @@ def run_training(
                 if config.max_minutes is not None and minutes >= config.max_minutes:
                     stopped = "time_limit"
                     break
+
             save(state)
         except KeyboardInterrupt:
             save(state)

@@ -101,6 +101,7 @@ def evaluate(
     rows: int = 5,
     out: Path | None = None,
     cpu: str = "all",
+    transfer: bool = False,
 ) -> None:
     """Evaluate a run with deterministic actions: win / landing rates, JSON and a table.
 
@@ -111,14 +112,17 @@ def evaluate(
         seed: seed of the episodes' spawns.
         randomize: keep the level's mass/inertia/disturbance randomization on.
         rows: landing trials printed in the Table 5 block (all are in the JSON).
-        out: JSON path (default RUN/eval/eval_level<K>_seed<S>.json).
+        out: JSON path (default RUN/eval/eval_level<K>_seed<S>[_transfer].json).
         cpu: CPU cores: 'all', 'auto' (one free core, so that two jobs use two cores) or a
             core index.
+        transfer: landing only: the transfer trials' perturbed world (drone mass +-10 %,
+            thrust +-5 %, 20 ms latency, motion-capture noise, wheel-speed error +-5 %;
+            marlmpc.envs.landing.transfer).
     """
     from marlmpc.viz.tasks import run_eval
 
     _pin(cpu)
-    _, path, table = _task(run_eval, run, episodes, level, seed, randomize, out, rows)
+    _, path, table = _task(run_eval, run, episodes, level, seed, randomize, out, rows, transfer)
     print(table)
     print(f"\nwrote {path}")
 

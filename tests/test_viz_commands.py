@@ -84,6 +84,14 @@ def test_eval_command_writes_the_table_json(run_dir, capsys):
     assert "Success Rate:" in capsys.readouterr().out
 
 
+def test_eval_transfer_runs_the_perturbed_world_and_says_so(run_dir, capsys):
+    cli.main(["eval", str(run_dir), "--episodes", "4", "--transfer"])
+    report = json.loads((run_dir / "eval" / "eval_level1_seed0_transfer.json").read_text())
+    assert report["transfer"]["mass_error"] == 0.1 and report["transfer"]["latency_steps"] == 1
+    assert len(report["table"]["trials"]) == 4
+    assert "transfer world" in capsys.readouterr().out
+
+
 @pytest.mark.slow
 def test_trajectories_and_bench_commands_write_their_files(run_dir, capsys):
     png = run_dir / "eval" / "traj.png"

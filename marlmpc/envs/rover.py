@@ -86,17 +86,21 @@ def rover_step(
     dt: float,
     n_substeps: int = 10,
     params: MecanumParams = X3,
+    wheel_gain: Array | None = None,
 ) -> RoverState:
     """Advance the rover by one control period ``dt`` (s) holding ``body_cmd`` (n, 3).
 
     ``body_cmd`` is the commanded body velocity [vx, vy, omega_z] in m/s, m/s, rad/s; the
-    wheel targets are its inverse kinematics clipped to +-omega_max.
+    wheel targets are its inverse kinematics clipped to +-omega_max. ``wheel_gain`` (n, 4):
+    each wheel settles at this multiple of its target (a wheel-speed error; None: exact).
     """
     if body_cmd.shape != (*state.pos.shape[:1], 3):
         raise ValueError(f"body_cmd must have shape (n_worlds, 3), got {body_cmd.shape}")
     if n_substeps < 1 or dt <= 0:
         raise ValueError(f"need dt > 0 and n_substeps >= 1, got dt={dt}, n_substeps={n_substeps}")
     target = inverse_kinematics(body_cmd.astype(state.wheel_speeds.dtype), params)
+    if wheel_gain is not None:
+        target = target * wheel_gain
     v_target = forward_kinematics(target, params)  # (n, 3) velocity the wheels settle at
     h = dt / n_substeps
     decay_full = jnp.exp(-h / params.tau)

@@ -3,6 +3,7 @@ recorded trajectories."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +13,7 @@ import numpy as np
 
 from marlmpc.envs import drone_world as dw
 from marlmpc.eval.episodes import Controller, EpisodeResults, episode_runner, learned_controller
-from marlmpc.eval.outcomes import landing_table, pursuit_table, summary_for
+from marlmpc.eval.outcomes import NoEvaluation, landing_table, pursuit_table, summary_for
 from marlmpc.eval.runs import LoadedRun, eval_env, load_run
 
 
@@ -80,9 +81,11 @@ def evaluate_run(
     seed: int = 0,
     randomize: bool = False,
     trace: bool = False,
+    transfer: bool = False,
 ) -> tuple[dict[str, Any], EpisodeResults]:
     """Evaluate a trained run with deterministic (mean) actions on ``episodes`` seeded
-    episodes at ``level`` (default: the level its checkpoint reached).
+    episodes at ``level`` (default: the level its checkpoint reached); ``transfer``
+    (landing only): in the perturbed world of ``marlmpc.envs.landing.transfer``.
 
     Returns:
         (report, results): a JSON-ready dict {run, env, level, episodes, seed, randomize,
@@ -94,6 +97,16 @@ def evaluate_run(
         run = load_run(Path(run))
     level = run.level if level is None else level
     env = eval_env(run.config, episodes, level, randomize)
+    perturbed = None
+    if transfer:
+        if run.config.env != "rover_landing":
+            raise NoEvaluation(
+                f"transfer trials are defined for rover_landing, not {run.config.env}"
+            )
+        from marlmpc.envs.landing.transfer import TransferConfig, TransferLanding
+
+        env = TransferLanding(env, TransferConfig())
+        perturbed = dataclasses.asdict(env.transfer)
     results = run_episodes(
         env, run.config.env, learned_controller(env, run.learners), run.params, seed, trace
     )
@@ -104,6 +117,7 @@ def evaluate_run(
         "episodes": episodes,
         "seed": seed,
         "randomize": randomize,
+        "transfer": perturbed,
         "world_steps": run.meta.get("world_steps"),
         "table": outcome_table(run.config.env, results),
     }

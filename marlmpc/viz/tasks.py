@@ -31,18 +31,21 @@ def run_eval(
     randomize: bool,
     out: Path | None = None,
     rows: int = 5,
+    transfer: bool = False,
 ) -> tuple[dict, Path, str]:
     """Evaluate; write the JSON; return (report, path, Markdown table)."""
     from marlmpc.eval.evaluate import evaluate_run
     from marlmpc.eval.outcomes import format_landing_table, format_pursuit_table
 
-    report, _ = evaluate_run(Path(run_dir), episodes, level, seed, randomize)
-    title = f"{Path(run_dir).name}, level {report['level']}, seed {seed}"
+    report, _ = evaluate_run(Path(run_dir), episodes, level, seed, randomize, transfer=transfer)
+    where = ", transfer world" if transfer else ""
+    title = f"{Path(run_dir).name}, level {report['level']}, seed {seed}{where}"
     if report["env"] == "pursuit_evasion":
         text = format_pursuit_table(title, report["table"])
     else:
         text = format_landing_table(title, report["table"], max_rows=rows)
-    path = Path(out) if out else eval_dir(run_dir) / f"eval_level{report['level']}_seed{seed}.json"
+    name = f"eval_level{report['level']}_seed{seed}{'_transfer' if transfer else ''}.json"
+    path = Path(out) if out else eval_dir(run_dir) / name
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(report, indent=2))
     return report, path, text

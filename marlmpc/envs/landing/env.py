@@ -160,14 +160,29 @@ class LandingEnv:
         self, key: Array, state: LandingState, actions: dict[str, Array]
     ) -> tuple[dict[str, Array], LandingState, dict[str, Array], dict[str, Array], dict]:
         self._check_actions(actions)
-        cfg = self.cfg
-        k_spawn, k_dist = jax.random.split(key)
         drone_cmd = self.drone_command(actions["drone"])
         rover_cmd = jnp.clip(actions["rover"], -1.0, 1.0) * self.rover_high
+        return self.step_commands(key, state, drone_cmd, rover_cmd)
+
+    def step_commands(
+        self,
+        key: Array,
+        state: LandingState,
+        drone_cmd: Array,
+        rover_cmd: Array,
+        wheel_gain: Array | None = None,
+    ) -> tuple[dict[str, Array], LandingState, dict[str, Array], dict[str, Array], dict]:
+        """:meth:`step` from physical commands: drone (n, 4) [roll, pitch, yaw (rad), thrust
+        (N)], rover (n, 3) [vx, vy (m/s), omega (rad/s)]; ``wheel_gain`` (n, 4) as in
+        ``rover_step`` (the transfer trials' wheel-speed error)."""
+        cfg = self.cfg
+        k_spawn, k_dist = jax.random.split(key)
         row = level_params(self.levels, state.level)
         sim = self._disturb(k_dist, state.sim, row)
         sim = self.world.step(sim, drone_cmd[:, None, :])
-        rover = rover_step(state.rover, rover_cmd, cfg.dt, self.world.n_substeps)
+        rover = rover_step(
+            state.rover, rover_cmd, cfg.dt, self.world.n_substeps, wheel_gain=wheel_gain
+        )
         edge = cfg.rover_arena_half_size
         held = jnp.clip(rover.pos, -edge, edge)
         at_edge = jnp.any(jnp.abs(held) >= edge, axis=-1)

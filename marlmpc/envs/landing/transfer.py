@@ -1,0 +1,251 @@
+"""Transfer trials: the landing task in a perturbed world no policy trains in, our stand-in
+for the paper's hardware trials (Table 5: MPC 5/5 landings, MLP 3/5).
+
+:class:`TransferLanding` wraps a :class:`~marlmpc.envs.landing.env.LandingEnv` and changes,
+per episode and world (draws held for the episode):
+
+- drone mass: the episode's mass x U[1 - ``mass_error``, 1 + ``mass_error``] (inertia
+  unchanged);
+- thrust coefficient: the rotors produce U[1 - ``thrust_error``, 1 + ...] x the commanded
+  collective thrust;
+- latency: every command acts ``latency_steps`` control steps (20 ms each) late; until
+  then the previous one holds (hover and the rover's spawn velocity at the start);
+- motion-capture noise on everything the actors observe and their MPCs start from:
+  positions (``position_noise``), attitude (a random rotation of ``attitude_noise`` rad
+  per axis), velocities (``velocity_noise``), rover heading and yaw rate; the critic's
+  state and the events stay exact;
+- rover wheel speeds: each wheel settles at U[1 - ``wheel_speed_error``, 1 + ...] x its
+  target.
+
+``TransferConfig()`` is the one perturbed world of ``marlmpc eval RUN --transfer``; its
+values are documented in docs/results/landing.md. With every field zero the wrapper steps
+exactly as the env it wraps (tested).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+from jax.scipy.spatial.transform import Rotation
+
+from marlmpc.envs import drone_world as dw
+from marlmpc.envs.landing.env import LandingEnv, LandingState
+from marlmpc.envs.landing.observations import LandingFrame
+
+Array = jax.Array
+
+
+@dataclass(frozen=True)
+class TransferConfig:
+    """The perturbed world (all errors are half-widths of uniform draws, or noise stds).
+
+    Attributes:
+        mass_error: relative drone mass error (0.10: +-10 %).
+        thrust_error: relative thrust coefficient error (0.05: +-5 %).
+        latency_steps: control steps (20 ms each) between a command and its effect.
+        position_noise: std of observed positions, m (motion capture: ~1 mm).
+        attitude_noise: std of the observed attitude's error rotation per axis, rad.
+        velocity_noise: std of observed linear velocities, m/s (differentiated mocap).
+        heading_noise: std of the rover's observed heading, rad.
+        yaw_rate_noise: std of the rover's observed yaw rate, rad/s.
+        wheel_speed_error: relative error of each rover wheel's speed (0.05: +-5 %).
+    """
+
+    mass_error: float = 0.10
+    thrust_error: float = 0.05
+    latency_steps: int = 1
+    position_noise: float = 0.001
+    attitude_noise: float = 0.01
+    velocity_noise: float = 0.02
+    heading_noise: float = 0.01
+    yaw_rate_noise: float = 0.02
+    wheel_speed_error: float = 0.05
+
+
+NONE = TransferConfig(0.0, 0.0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+"""No perturbation: the wrapped env exactly."""
+
+
+@struct.dataclass
+class Noise:
+    """One step's observation errors (n worlds): drone position (n, 3) m, attitude (n, 3)
+    rotation vector rad, velocity (n, 3) m/s; rover position (n, 2) m, heading (n,) rad,
+    body velocity (n, 3) [m/s, m/s, rad/s]."""
+
+    drone_pos: Array
+    drone_rot: Array
+    drone_vel: Array
+    rover_pos: Array
+    rover_heading: Array
+    rover_vel: Array
+
+
+@struct.dataclass
+class TransferState:
+    """The wrapped env's state plus the episode's draws (n = n_worlds).
+
+    Attributes:
+        inner: LandingState of the wrapped env.
+        thrust_gain: (n,) produced / commanded thrust.
+        wheel_gain: (n, 4) rover wheel speed / target.
+        pending_drone: (L, n, 4) commands not yet acting, oldest first (L = latency).
+        pending_rover: (L, n, 3).
+        noise: the errors of the current observation.
+    """
+
+    inner: LandingState
+    thrust_gain: Array
+    wheel_gain: Array
+    pending_drone: Array
+    pending_rover: Array
+    noise: Noise
+
+    @property
+    def sim(self):
+        return self.inner.sim
+
+    @property
+    def rover(self):
+        return self.inner.rover
+
+    @property
+    def level(self):
+        return self.inner.level
+
+
+class TransferLanding:
+    """A LandingEnv in the perturbed world of ``transfer`` (the env contract of
+    ``marlmpc.envs.base``; infos are the wrapped env's, computed from the true state)."""
+
+    def __init__(self, env: LandingEnv, transfer: TransferConfig = TransferConfig()):
+        if transfer.latency_steps < 0:
+            raise ValueError(f"latency_steps must be >= 0, got {transfer.latency_steps}")
+        self.env, self.transfer = env, transfer
+        for name in ("cfg", "n_worlds", "agents", "policy_groups", "state_dim", "specs"):
+            setattr(self, name, getattr(env, name))
+        self.n_levels, self.success_threshold = env.n_levels, env.success_threshold
+        self.world, self.levels = env.world, env.levels
+
+    @property
+    def obs_dim(self) -> dict[str, int]:
+        return self.env.obs_dim
+
+    @property
+    def act_dim(self) -> dict[str, int]:
+        return self.env.act_dim
+
+    def _uniform(self, key: Array, shape: tuple[int, ...], half: float) -> Array:
+        return 1.0 + jax.random.uniform(key, shape, minval=-half, maxval=half)
+
+    def _noise(self, key: Array) -> Noise:
+        t, n = self.transfer, self.n_worlds
+        k = jax.random.split(key, 7)
+        g = jax.random.normal
+        return Noise(
+            drone_pos=t.position_noise * g(k[0], (n, 3)),
+            drone_rot=t.attitude_noise * g(k[1], (n, 3)),
+            drone_vel=t.velocity_noise * g(k[2], (n, 3)),
+            rover_pos=t.position_noise * g(k[3], (n, 2)),
+            rover_heading=t.heading_noise * g(k[4], (n,)),
+            rover_vel=jnp.concatenate(
+                [t.velocity_noise * g(k[5], (n, 2)), t.yaw_rate_noise * g(k[6], (n, 1))], -1
+            ),
+        )
+
+    def _draws(self, key: Array, inner: LandingState, mask: Array, old: TransferState | None):
+        """Per-episode draws for the worlds in ``mask`` (the rest keep ``old``'s)."""
+        t, n = self.transfer, self.n_worlds
+        k_mass, k_thrust, k_wheel = jax.random.split(key, 3)
+        # Scale the episode's mass (nominal, or the level's draw with randomize) and keep
+        # its inertia; the reset puts the rotors at the new mass's hover speed.
+        mass = dw.mass(inner.sim) * self._uniform(k_mass, (n, 1), t.mass_error)
+        inertia = jnp.diagonal(inner.sim.params.J, axis1=-2, axis2=-1)
+        sim = self.world.reset(inner.sim, mask, dw.position(inner.sim), mass, inertia)
+        thrust = self._uniform(k_thrust, (n,), t.thrust_error)
+        wheel = self._uniform(k_wheel, (n, 4), t.wheel_speed_error)
+        lat = t.latency_steps
+        hold_drone = jnp.broadcast_to(inner.drone_cmd, (lat, n, 4))
+        hold_rover = jnp.broadcast_to(inner.rover_cmd, (lat, n, 3))
+        if old is not None:
+            thrust = jnp.where(mask, thrust, old.thrust_gain)
+            wheel = jnp.where(mask[:, None], wheel, old.wheel_gain)
+            hold_drone = jnp.where(mask[None, :, None], hold_drone, old.pending_drone)
+            hold_rover = jnp.where(mask[None, :, None], hold_rover, old.pending_rover)
+        return inner.replace(sim=sim), thrust, wheel, hold_drone, hold_rover
+
+    def reset(self, key: Array, level: int | Array | None = None):
+        k_env, k_draw, k_noise = jax.random.split(key, 3)
+        _, inner = self.env.reset(k_env, level)
+        everywhere = jnp.ones((self.n_worlds,), bool)
+        inner, thrust, wheel, hold_d, hold_r = self._draws(k_draw, inner, everywhere, None)
+        state = TransferState(inner, thrust, wheel, hold_d, hold_r, self._noise(k_noise))
+        return self._obs(state), state
+
+    def step(self, key: Array, state: TransferState, actions: dict[str, Array]):
+        self.env._check_actions(actions)
+        k_env, k_draw, k_noise = jax.random.split(key, 3)
+        drone_cmd = self.env.drone_command(actions["drone"])
+        rover_cmd = jnp.clip(actions["rover"], -1.0, 1.0) * self.env.rover_high
+        if self.transfer.latency_steps:
+            queue_d = jnp.concatenate([state.pending_drone, drone_cmd[None]])
+            queue_r = jnp.concatenate([state.pending_rover, rover_cmd[None]])
+            drone_cmd, rover_cmd = queue_d[0], queue_r[0]
+            pending_d, pending_r = queue_d[1:], queue_r[1:]
+        else:
+            pending_d, pending_r = state.pending_drone, state.pending_rover
+        produced = drone_cmd.at[:, 3].multiply(state.thrust_gain)
+        _, inner, rewards, dones, infos = self.env.step_commands(
+            k_env, state.inner, produced, rover_cmd, wheel_gain=state.wheel_gain
+        )
+        carried = state.replace(pending_drone=pending_d, pending_rover=pending_r)
+        inner, thrust, wheel, hold_d, hold_r = self._draws(
+            k_draw, inner, infos["episode_done"], carried
+        )
+        nxt = TransferState(inner, thrust, wheel, hold_d, hold_r, self._noise(k_noise))
+        infos = {**infos, "mpc_state": self.mpc_state(nxt)}
+        return self._obs(nxt), nxt, rewards, dones, infos
+
+    def observed_frame(self, state: TransferState) -> LandingFrame:
+        """The kinematic snapshot as the perturbed motion capture reports it."""
+        f, e = self.env.frame(state.inner), state.noise
+        rot = f.drone_rot @ Rotation.from_rotvec(e.drone_rot).as_matrix()
+        return f.replace(
+            drone_pos=f.drone_pos + e.drone_pos,
+            drone_vel=f.drone_vel + e.drone_vel,
+            drone_rot=rot,
+            drone_rpy=dw.matrix_to_rpy(rot),
+            rover_pos=f.rover_pos + e.rover_pos,
+            rover_heading=f.rover_heading + e.rover_heading,
+            rover_body_vel=f.rover_body_vel + e.rover_vel,
+        )
+
+    def _obs(self, state: TransferState) -> dict[str, Array]:
+        return self.env._obs(self.observed_frame(state))
+
+    def global_state(self, state: TransferState) -> Array:
+        """The critic's input, exact (the critic is not used when acting)."""
+        return self.env.global_state(state.inner)
+
+    def mpc_state(self, state: TransferState) -> dict[str, Array]:
+        """The MPC initial states from the observed (noisy) snapshot, frames as the env's."""
+        exact = self.env.mpc_state(state.inner)
+        f, seen = self.env.frame(state.inner), self.observed_frame(state)
+        e = state.noise
+        d_rpy = dw.matrix_to_rpy(seen.drone_rot) - f.drone_rpy
+        d_rpy = (d_rpy + jnp.pi) % (2 * jnp.pi) - jnp.pi
+        pad_err = jnp.pad(e.rover_pos, ((0, 0), (0, 1)))
+        drone = exact["drone"]
+        drone = drone.at[:, 0:3].add(e.drone_pos - pad_err)
+        drone = drone.at[:, 3:6].add(d_rpy)
+        drone = drone.at[:, 6:9].add(e.drone_vel)
+        rover = exact["rover"]
+        rover = rover.at[:, 0:2].add(e.rover_pos - e.drone_pos[:, :2])
+        rover = rover.at[:, 2].add(e.rover_heading)
+        rover = rover.at[:, 3:6].add(e.rover_vel)
+        return {"drone": drone, "rover": rover}
+
+    def set_level(self, state: TransferState, level: int | Array) -> TransferState:
+        return state.replace(inner=self.env.set_level(state.inner, level))

@@ -7,6 +7,7 @@ agents (its MPELogWrapper logs the return times the number of agents, "as per on
 codebase"). The final return of a seed is its mean over the last ``--tail`` env steps.
 
     python benchmarks/jaxmarl_compare.py --ours runs/ss_s0 runs/ss_s1 runs/ss_s2 \
+        (or docs/results/jaxmarl_simple_spread/ours_seed{0,1,2}.csv) \
         --peer docs/results/jaxmarl_simple_spread/peer_seed{0,1,2}.csv \
         --out docs/results/jaxmarl_simple_spread
 """
@@ -29,8 +30,10 @@ def _read(path: Path) -> list[dict]:
 
 
 def ours(run: Path) -> tuple[np.ndarray, np.ndarray, float]:
-    """(env steps, per-agent return, wall seconds of training) of one of our runs."""
-    rows = _read(run / "metrics.csv")
+    """(env steps, per-agent return, wall seconds of training) of one of our runs (its
+    directory, or a CSV with its metrics.csv columns world_steps, iteration_s and
+    episode_return)."""
+    rows = _read(run if run.suffix == ".csv" else run / "metrics.csv")
     steps = np.array([r["world_steps"] for r in rows])
     ret = np.array([r["episode_return"] for r in rows])
     return steps, ret, float(sum(r["iteration_s"] for r in rows))

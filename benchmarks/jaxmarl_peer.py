@@ -21,6 +21,7 @@ import argparse
 import csv
 import runpy
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -61,7 +62,7 @@ def main() -> None:
         return run
 
     wandb.init = init
-    hydra_dir = args.out.parent / f".hydra_{args.out.stem}"
+    hydra_dir = Path(tempfile.mkdtemp(prefix="jaxmarl_peer_hydra_"))  # its logs, not ours
     sys.argv = [
         str(script),
         f"SEED={args.seed}",

@@ -1,5 +1,5 @@
-# resolved config of run 'pe_mpc'
-name: pe_mpc
+# resolved config of run 'pe_mlp512_s0'
+name: pe_mlp512_s0
 env: pursuit_evasion
 env_kwargs: {}
 level: 1
@@ -7,7 +7,7 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 120.0
+max_minutes: 150.0
 seed: 0
 checkpoint_every: 10
 ppo:
@@ -26,13 +26,13 @@ ppo:
   lr_end: 1.0e-05
   normalize_advantages: true
   normalize_values: true
-  mpc_update: linearized
-  normalize_inputs: false
+  mpc_update: resolve
+  normalize_inputs: true
 actor:
-  kind: mpc
+  kind: mlp
   hidden:
-  - 256
-  - 256
+  - 512
+  - 512
   log_std_init: null
   mpc_horizon: 2
   mpc_dt: 0.02

@@ -99,6 +99,21 @@ class MultiAgentEnv(Protocol):
     def set_level(self, state: PyTree, level: int | Array) -> PyTree: ...
 
 
+class SpecDims:
+    """``obs_dim`` and ``act_dim`` of the contract, read off ``self.specs`` (a mixin for
+    environments that hold their agents' :class:`AgentSpec` s)."""
+
+    specs: dict[str, AgentSpec]
+
+    @property
+    def obs_dim(self) -> dict[str, int]:
+        return {a: s.obs_dim for a, s in self.specs.items()}
+
+    @property
+    def act_dim(self) -> dict[str, int]:
+        return {a: s.act_dim for a, s in self.specs.items()}
+
+
 _REGISTRY: dict[str, Callable[..., MultiAgentEnv]] = {}
 
 

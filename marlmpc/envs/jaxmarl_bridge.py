@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from marlmpc.envs.base import AgentSpec, MultiAgentEnv, with_worlds
+from marlmpc.envs.base import AgentSpec, MultiAgentEnv, SpecDims, with_worlds
 
 PREFIX = "jaxmarl:"
 INSTALL_HINT = "JaxMARL is not installed: pip install 'marlmpc[jaxmarl]' (jaxmarl 0.2.0)"
@@ -75,7 +75,7 @@ def _space_spec(agent: str, obs_space, act_space) -> AgentSpec:
 
 
 @dataclass(frozen=True)
-class FromJaxMARL:
+class FromJaxMARL(SpecDims):
     """The JaxMARL environment ``name`` (built by ``jaxmarl.make(name, **kwargs)``) with
     ``n_worlds`` worlds under the marlmpc contract (``marlmpc.envs.base``).
 
@@ -112,14 +112,6 @@ class FromJaxMARL:
         object.__setattr__(self, "specs", specs)
         object.__setattr__(self, "policy_groups", tuple(tuple(g) for g in groups.values()))
         object.__setattr__(self, "state_dim", sum(s.obs_dim for s in specs.values()))
-
-    @property
-    def obs_dim(self) -> dict[str, int]:
-        return {a: s.obs_dim for a, s in self.specs.items()}
-
-    @property
-    def act_dim(self) -> dict[str, int]:
-        return {a: s.act_dim for a, s in self.specs.items()}
 
     def _to_inner(self, actions: dict) -> dict:
         out = {}

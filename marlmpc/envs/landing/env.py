@@ -31,7 +31,7 @@ from flax import struct
 from marlmpc.dynamics import rover as rover_model
 from marlmpc.dynamics.mecanum import inverse_kinematics
 from marlmpc.envs import drone_world as dw
-from marlmpc.envs.base import AgentSpec, register
+from marlmpc.envs.base import AgentSpec, SpecDims, register
 from marlmpc.envs.curriculum import level_params, table_size
 from marlmpc.envs.landing.config import LEVELS, LandingConfig, LandingLevels
 from marlmpc.envs.landing.events import landing_events
@@ -87,7 +87,7 @@ ROVER_LOG_STD = (-0.6, -0.6, -0.6)
 
 
 @register("rover_landing")
-class LandingEnv:
+class LandingEnv(SpecDims):
     """The landing environment; keyword arguments are :class:`LandingConfig` fields."""
 
     agents: tuple[str, ...] = AGENTS
@@ -137,14 +137,6 @@ class LandingEnv:
                 mpc_cost="rover",
             ),
         }
-
-    @property
-    def obs_dim(self) -> dict[str, int]:
-        return {a: s.obs_dim for a, s in self.specs.items()}
-
-    @property
-    def act_dim(self) -> dict[str, int]:
-        return {a: s.act_dim for a, s in self.specs.items()}
 
     # ------------------------------------------------------------------ contract
     def reset(

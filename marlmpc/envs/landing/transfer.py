@@ -32,6 +32,7 @@ from flax import struct
 from jax.scipy.spatial.transform import Rotation
 
 from marlmpc.envs import drone_world as dw
+from marlmpc.envs.base import SpecDims
 from marlmpc.envs.landing.env import LandingEnv, LandingState
 from marlmpc.envs.landing.observations import LandingFrame
 
@@ -116,7 +117,7 @@ class TransferState:
         return self.inner.level
 
 
-class TransferLanding:
+class TransferLanding(SpecDims):
     """A LandingEnv in the perturbed world of ``transfer`` (the env contract of
     ``marlmpc.envs.base``; infos are the wrapped env's, computed from the true state)."""
 
@@ -128,14 +129,6 @@ class TransferLanding:
             setattr(self, name, getattr(env, name))
         self.n_levels, self.success_threshold = env.n_levels, env.success_threshold
         self.world, self.levels = env.world, env.levels
-
-    @property
-    def obs_dim(self) -> dict[str, int]:
-        return self.env.obs_dim
-
-    @property
-    def act_dim(self) -> dict[str, int]:
-        return self.env.act_dim
 
     def _uniform(self, key: Array, shape: tuple[int, ...], half: float) -> Array:
         return 1.0 + jax.random.uniform(key, shape, minval=-half, maxval=half)

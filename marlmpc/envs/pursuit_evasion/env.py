@@ -31,7 +31,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from marlmpc.envs import drone_world as dw
-from marlmpc.envs.base import AgentSpec, register
+from marlmpc.envs.base import AgentSpec, SpecDims, register
 from marlmpc.envs.curriculum import level_params
 from marlmpc.envs.pursuit_evasion import pursuer_law as law
 from marlmpc.envs.pursuit_evasion.config import (
@@ -99,7 +99,7 @@ class PursuitEvasionState:
 
 
 @register("pursuit_evasion")
-class PursuitEvasionEnv:
+class PursuitEvasionEnv(SpecDims):
     """See the module docstring; keyword arguments are ``PursuitEvasionConfig`` fields."""
 
     agents = AGENTS
@@ -148,14 +148,6 @@ class PursuitEvasionEnv:
         self._nominal = jnp.asarray(cfg.evader_spawn + cfg.pursuer_spawn, jnp.float32)
         if cfg.spawn_check:
             self._check_spawn_boxes()
-
-    @property
-    def obs_dim(self) -> dict[str, int]:
-        return {agent: OBS_DIM for agent in AGENTS}
-
-    @property
-    def act_dim(self) -> dict[str, int]:
-        return {agent: 4 for agent in AGENTS}
 
     # ------------------------------------------------------------------ API
     def reset(self, key: Array) -> tuple[dict[str, Array], PursuitEvasionState]:

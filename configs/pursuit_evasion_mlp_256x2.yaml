@@ -1,8 +1,10 @@
-# MA-AC-MLP baseline, actor 256x2 (paper, Table of network sizes); as the authors' MLP runs,
-# observations and states are standardized by running statistics.
+# MA-AC-MLP baseline, actor 256x2 / critic 256x2 (paper, Table 4); as the authors' MLP runs,
+# the mean is bounded by tanh and observations and states are standardized by running
+# statistics.
 env: pursuit_evasion
 actor:
   kind: mlp
+  mlp_mean: tanh
   hidden: [256, 256]
 ppo:
   lr_end: 1.0e-5

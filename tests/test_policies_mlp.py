@@ -1,5 +1,7 @@
 """The MLP Gaussian actor, the critic and the Gaussian helpers."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -68,3 +70,35 @@ def test_discrete_mlp_actor_is_a_categorical_over_one_hot_actions():
     draws = np.asarray(distributions.sample(big, jax.random.key(2)))
     assert np.all(draws.sum(-1) == 1)
     np.testing.assert_allclose(draws.mean(0), p[0], atol=0.01)
+
+
+def test_tanh_mean_bounds_the_mlp_output_and_the_presets_choose_it():
+    from marlmpc.mappo import learners
+    from marlmpc.mappo.presets import load_preset
+
+    linear = MLPActor(obs_dim=3, act_dim=2, hidden=(8,))
+    bounded = MLPActor(obs_dim=3, act_dim=2, hidden=(8,), tanh_mean=True)
+    params = linear.init(jax.random.key(0))
+    params["net"]["layers"][-1]["b"] = jnp.array([3.0, -0.2])  # one mean past the box
+    obs = jnp.zeros((4, 3))
+    raw = np.asarray(linear(params, obs, None, ()).mean)
+    np.testing.assert_allclose(raw[:, 0], 3.0, rtol=1e-3)
+    np.testing.assert_allclose(bounded(params, obs, None, ()).mean, np.tanh(raw), rtol=1e-6)
+    with pytest.raises(ValueError, match="discrete"):
+        MLPActor(obs_dim=3, act_dim=2, discrete=True, tanh_mean=True)
+
+    # The paper's MLP presets bound the mean, as the authors' MLP policies (Table 4 sizes).
+    for name, critic in [
+        ("pursuit_evasion_mlp_256x2", (256, 256)),
+        ("pursuit_evasion_mlp_512x2", (512, 512)),
+        ("pursuit_evasion_mlp_512x3", (512, 512)),
+        ("landing_mlp", (256, 256)),
+    ]:
+        config = load_preset(name)
+        assert config.actor.mlp_mean == "tanh" and tuple(config.critic.hidden) == critic, name
+    # An MPC actor bounds its own mean; a value outside the choices is named.
+    mpc = dataclasses.replace(load_preset("pursuit_evasion_mpc").actor, mlp_mean="tanh")
+    with pytest.raises(ValueError, match="mlp_mean is a setting of MLP actors"):
+        learners.make_actor(mpc, None)
+    with pytest.raises(ValueError, match="'tnah' is not one of 'linear', 'tanh'"):
+        load_preset("landing_mlp", {"actor": {"mlp_mean": "tnah"}})

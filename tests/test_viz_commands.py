@@ -224,8 +224,15 @@ def test_seeds_of_one_setting_plot_as_one_band(tmp_path):
     from marlmpc.viz.tasks import group_seeds
 
     dirs = []
-    for name, seed, hidden in [("m_s0", 0, [16]), ("m_s1", 1, [16]), ("w_s0", 0, [32])]:
-        config = override(_config(name), {"seed": seed, "actor": {"hidden": hidden}})
+    # Seed 1 was told to stop at level 5: when a run stops is not its setting.
+    for name, seed, stop, hidden in [
+        ("m_s0", 0, None, [16]),
+        ("m_s1", 1, 5, [16]),
+        ("w_s0", 0, None, [32]),
+    ]:
+        config = override(
+            _config(name), {"seed": seed, "stop_level": stop, "actor": {"hidden": hidden}}
+        )
         dirs.append(run.prepare_run_dir(config, tmp_path))
     groups = group_seeds(dirs)
     assert groups == {"MLP 16x1": dirs[:2], "MLP 32x1": dirs[2:]}

@@ -6,6 +6,7 @@ Importing this module is cheap (no JAX), so the command line can build its optio
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
 
@@ -66,6 +67,10 @@ class ActorConfig:
     """'mlp' (MA-AC-MLP) or 'mpc' (MA-AC-MPC: MLP -> MPC cost parameters -> MPC)."""
     hidden: tuple[int, ...] = (256, 256)
     """Hidden layer widths of the actor's MLP (ReLU)."""
+    mlp_mean: Literal["linear", "tanh"] = "linear"
+    """MLP actors only: the Gaussian mean is the last layer's output ('linear'; the env clips
+    the sampled action to the box) or its tanh ('tanh', bounded to (-1, 1), as the authors'
+    MLP policies on both tasks)."""
     log_std_init: float | tuple[float, ...] | None = None
     """Initial learned state-independent log-std of the Gaussian: one value for every action,
     one per action, or None for the env's published per-agent values (``AgentSpec``)."""
@@ -161,8 +166,17 @@ def override(config: Any, changes: dict[str, Any], where: str = "config") -> Any
             value = override(current, value, f"{where}.{name}")
         else:
             value = _coerce(value, current, f"{where}.{name}")
+            _check_choice(type(config), name, value, f"{where}.{name}")
         updates[name] = value
     return dataclasses.replace(config, **updates)
+
+
+def _check_choice(cls: type, name: str, value: Any, where: str) -> None:
+    """Raise naming the choices where field ``name`` of ``cls`` is a Literal not holding it."""
+    hint = typing.get_type_hints(cls).get(name)
+    if typing.get_origin(hint) is Literal and value not in typing.get_args(hint):
+        choices = ", ".join(repr(c) for c in typing.get_args(hint))
+        raise ValueError(f"{where}: {value!r} is not one of {choices}")
 
 
 def _coerce(value: Any, current: Any, where: str) -> Any:

@@ -39,10 +39,24 @@ def group_name(agents: tuple[str, ...]) -> str:
 
 def make_actor(config: ActorConfig, spec: AgentSpec):
     """The actor of one agent (MLPActor or MPCActor) built from its AgentSpec."""
+    if config.kind == "mpc" and config.mlp_mean != "linear":
+        raise ValueError("actor.mlp_mean is a setting of MLP actors; the MPC bounds its own")
     log_std = spec.log_std_init if config.log_std_init is None else config.log_std_init
     log_std = tuple(float(v) for v in np.broadcast_to(np.asarray(log_std, float), (spec.act_dim,)))
     if config.kind == "mlp":
-        return MLPActor(spec.obs_dim, spec.act_dim, tuple(config.hidden), log_std, spec.discrete)
+        if spec.discrete and config.mlp_mean != "linear":
+            raise ValueError(
+                f"actor.mlp_mean {config.mlp_mean!r} bounds a Gaussian mean; this env's actions"
+                " are discrete (use 'linear')"
+            )
+        return MLPActor(
+            spec.obs_dim,
+            spec.act_dim,
+            tuple(config.hidden),
+            log_std,
+            spec.discrete,
+            tanh_mean=config.mlp_mean == "tanh",
+        )
     if config.kind == "mpc" and spec.discrete:
         raise ValueError("actor.kind 'mpc' needs continuous actions; this env's are discrete")
     if config.kind == "mpc":

@@ -49,6 +49,9 @@ class MLPActor:
         log_std_init: initial value of the learned, state-independent log-std (one for all
             actions, or one per action); not used when ``discrete``.
         discrete: choose one of ``act_dim`` actions (one-hot) instead of a Gaussian vector.
+        tanh_mean: pass the Gaussian mean through tanh, bounding it to (-1, 1) as the
+            authors' MLP policies do; otherwise it is the last layer's linear output and
+            only the env's clip of the sampled action bounds the command.
     """
 
     obs_dim: int
@@ -56,6 +59,11 @@ class MLPActor:
     hidden: tuple[int, ...] = (256, 256)
     log_std_init: float | tuple[float, ...] = -0.5
     discrete: bool = False
+    tanh_mean: bool = False
+
+    def __post_init__(self):
+        if self.discrete and self.tanh_mean:
+            raise ValueError("tanh_mean bounds a Gaussian mean; a discrete actor has logits")
 
     def init(self, key: jax.Array) -> dict:
         net = mlp_init(key, (self.obs_dim, *self.hidden, self.act_dim), out_gain=0.01)
@@ -73,6 +81,8 @@ class MLPActor:
         """obs (B, obs_dim) -> ActorOutput; ``mpc_x0`` and ``warm`` are unused."""
         del mpc_x0, warm
         mean = mlp_apply(params["net"], obs)
+        if self.tanh_mean:
+            mean = jnp.tanh(mean)
         converged = jnp.ones(mean.shape[:-1], bool)
         if self.discrete:
             return ActorOutput(mean, jnp.zeros((self.act_dim,)), (), converged, discrete=True)

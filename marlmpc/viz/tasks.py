@@ -81,9 +81,17 @@ def sweep_compare(a: Path, b: Path, out: Path | None, episodes: int, seed: int) 
     return save(fig, Path(out) if out else eval_dir(a) / "mass_sweep_compare.png")
 
 
-SEED_FREE = ("name", "seed", "max_minutes", "total_world_steps", "checkpoint_every")
-"""TrainConfig fields in which runs of one setting may differ: seeds of a setting plot as
-one band."""
+SEED_FREE = (
+    "name",
+    "seed",
+    "max_minutes",
+    "total_world_steps",
+    "stop_level",
+    "stop_world_steps",
+    "checkpoint_every",
+)
+"""TrainConfig fields in which runs of one setting may differ (seed, name and when to stop):
+seeds of a setting plot as one band."""
 
 
 def group_seeds(run_dirs: list[Path]) -> dict[str, list[Path]]:

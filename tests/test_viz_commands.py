@@ -225,17 +225,21 @@ def test_seeds_of_one_setting_plot_as_one_band(tmp_path):
 
     dirs = []
     # Seed 1 was told to stop at level 5: when a run stops is not its setting.
-    for name, seed, stop, hidden in [
-        ("m_s0", 0, None, [16]),
-        ("m_s1", 1, 5, [16]),
-        ("w_s0", 0, None, [32]),
+    for name, seed, stop, hidden, mean in [
+        ("m_s0", 0, None, [16], "linear"),
+        ("m_s1", 1, 5, [16], "linear"),
+        ("w_s0", 0, None, [32], "linear"),
+        ("t_s0", 0, None, [32], "tanh"),
     ]:
-        config = override(
-            _config(name), {"seed": seed, "stop_level": stop, "actor": {"hidden": hidden}}
-        )
+        actor = {"hidden": hidden, "mlp_mean": mean}
+        config = override(_config(name), {"seed": seed, "stop_level": stop, "actor": actor})
         dirs.append(run.prepare_run_dir(config, tmp_path))
     groups = group_seeds(dirs)
-    assert groups == {"MLP 16x1": dirs[:2], "MLP 32x1": dirs[2:]}
+    assert groups == {
+        "MLP 16x1/16x1": dirs[:2],
+        "MLP 32x1/16x1": [dirs[2]],
+        "MLP 32x1/16x1 tanh": [dirs[3]],
+    }
     short = _metrics_rows(8)
     other = [{**r, "success_rate": 1.0 - r["success_rate"]} for r in _metrics_rows()]
     steps, mean, lo, hi = seed_band([short, other], "success_rate")

@@ -17,7 +17,7 @@ def _panel(ax, fig, masses, grid, title, cmap, norm=None, vmin=None, vmax=None, 
     edges = np.concatenate([m - step / 2, [m[-1] + step / 2]])
     # grid[i][j]: evader 0 at masses[i] (y axis), evader 1 at masses[j] (x axis).
     mesh = ax.pcolormesh(edges, edges, np.asarray(grid), cmap=cmap, norm=norm, vmin=vmin, vmax=vmax)
-    ticks = m[:: max(1, len(m) // 6)]
+    ticks = m[:: max(1, -(-len(m) // 6))]  # at most 6 labels
     ax.set_xticks(ticks)
     ax.set_yticks(ticks)
     ax.set_xlabel("evader 1 mass [g]")

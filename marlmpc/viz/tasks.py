@@ -97,8 +97,9 @@ seeds of a setting plot as one band."""
 def group_seeds(run_dirs: list[Path]) -> dict[str, list[Path]]:
     """Runs grouped by their config without ``SEED_FREE`` fields, in first-seen order.
 
-    A group's label is its actor in the paper's terms ("MPC 256x2", "MLP 512x2"), or, where
-    two groups share one, the first run's name.
+    A group's label is its actor / critic in Table 4's terms ("MPC 256x2/256x2", "MLP
+    512x2/512x2 tanh" for a tanh-bounded MLP mean), or, where two groups share one, the
+    first run's name.
     """
     import dataclasses
     import json
@@ -114,7 +115,9 @@ def group_seeds(run_dirs: list[Path]) -> dict[str, list[Path]]:
         key = json.dumps(setting, sort_keys=True, default=str)
         groups.setdefault(key, []).append(Path(run))
         kind = "MPC" if config.actor.kind == "mpc" else "MLP"
-        actors[key] = f"{kind} {net_size(config.actor.hidden)}"
+        sizes = f"{net_size(config.actor.hidden)}/{net_size(config.critic.hidden)}"
+        tanh = " tanh" if config.actor.kind == "mlp" and config.actor.mlp_mean == "tanh" else ""
+        actors[key] = f"{kind} {sizes}{tanh}"
     labels = list(actors.values())
     return {
         actors[k] if labels.count(actors[k]) == 1 else runs[0].name: runs

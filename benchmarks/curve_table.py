@@ -3,6 +3,7 @@ which each curriculum level was first reached, and the success rate (episodes po
 block of world-steps.
 
     python benchmarks/curve_table.py runs/pe_mpc runs/pe_mlp256_s0 [--block 655360]
+    python benchmarks/curve_table.py RUN ... --markdown   # one table: levels x runs
 """
 
 from __future__ import annotations
@@ -34,11 +35,30 @@ def block_rates(rows: list[dict], block: int) -> list[tuple[int, float, int]]:
     return out
 
 
+def markdown_levels(runs: list[Path]) -> str:
+    """Rows: runs (world-steps trained, last level); columns: the world-step at which each
+    level from 2 on was first run, in millions ('–' if not reached)."""
+    reached = {run: level_reached(read_metrics(run)) for run in runs}
+    top = max(max(r) for r in reached.values())
+    head = "| run | world-steps | " + " | ".join(f"L{k}" for k in range(2, top + 1)) + " |"
+    lines = [head, "|---" * (top + 1) + "|"]
+    for run, levels in reached.items():
+        rows = read_metrics(run)
+        cells = [f"{levels[k] / 1e6:.2f}M" if k in levels else "–" for k in range(2, top + 1)]
+        steps = f"{int(rows[-1]['world_steps']) / 1e6:.2f}M"
+        lines.append(f"| `{run.name}` | {steps} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--block", type=int, default=655_360)
+    parser.add_argument("--markdown", action="store_true", help="levels as one Markdown table")
     args = parser.parse_args()
+    if args.markdown:
+        print(markdown_levels(args.runs))
+        return
     for run in args.runs:
         rows = read_metrics(run)
         last = rows[-1]

@@ -149,7 +149,7 @@ def test_bad_settings_fail_clearly():
         MAPPO(env, toy_config(ppo={"minibatches": 3}))
     with pytest.raises(ValueError, match="env has 8 worlds but ppo.n_worlds = 16"):
         MAPPO(env, toy_config(ppo={"n_worlds": 16}))
-    with pytest.raises(ValueError, match="actor.kind must be 'mlp' or 'mpc', got 'rnn'"):
+    with pytest.raises(ValueError, match=r"actor\.kind: 'rnn' is not one of 'mlp', 'mpc'"):
         MAPPO(env, toy_config(actor={"kind": "rnn"}))
     with pytest.raises(ValueError, match="level 9 outside"):
         MAPPO(env, toy_config(level=9))

@@ -143,7 +143,8 @@ def run_plots(run_dirs: list[Path], out_dir: Path | None = None) -> list[Path]:
     for label, group in group_seeds(run_dirs).items():
         rows = [read_metrics(r) for r in group]
         if len(group) == 1:
-            runs[group[0].name] = rows[0]
+            name = group[0].name
+            runs[name if label == name else f"{label} ({name})"] = rows[0]
         else:
             runs[label] = rows
     label = success_label(envs.pop()) if len(envs) == 1 else "success rate"

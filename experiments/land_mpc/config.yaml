@@ -1,4 +1,4 @@
-# resolved config of run 'land_mpc'
+# resolved config of run 'land_mpc'; its first 93 iterations (to 3.05M world-steps) ran with ppo.mpc_update: resolve
 name: land_mpc
 env: rover_landing
 env_kwargs: {}
@@ -7,7 +7,7 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 153600000
-max_minutes: 120.0
+max_minutes: 105.0
 seed: 0
 checkpoint_every: 10
 ppo:
@@ -26,7 +26,7 @@ ppo:
   lr_end: 1.0e-05
   normalize_advantages: true
   normalize_values: true
-  mpc_update: resolve
+  mpc_update: linearized
   normalize_inputs: true
 actor:
   kind: mpc

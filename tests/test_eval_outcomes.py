@@ -7,6 +7,7 @@ import pytest
 
 from marlmpc.envs import make
 from marlmpc.envs.landing.config import LEVELS
+from marlmpc.envs.landing.events import CRASH_CAUSES
 from marlmpc.envs.landing.scripted import scripted_actions
 from marlmpc.envs.pursuit_evasion.rules import apply_death_rules, reward_terms
 from marlmpc.eval.episodes import Controller, constant_controller, episode_runner
@@ -71,6 +72,18 @@ def test_scripted_landing_controller_lands_every_trial():
     assert "(Success Rate: 4/4, 100%" in format_landing_table("scripted", table)
 
 
+def test_a_falling_drone_crashes_with_a_cause_in_every_trial():
+    # Minimum thrust, level attitude: the drone drops onto the pad or the floor.
+    env = make("rover_landing", n_worlds=8, level=1, randomize=False)
+    drop = constant_controller({"drone": (0.0, 0.0, 0.0, -1.0), "rover": (0.0, 0.0, 0.0)})
+    table = outcome_table("rover_landing", run_episodes(env, "rover_landing", drop, seed=0))
+    assert table["crashed"] == 8 and table["landed"] == 0
+    assert sum(table["crash_causes"].values()) == 8
+    assert all(t["cause"] in CRASH_CAUSES for t in table["trials"])
+    # Off the pad it is the floor; on the pad a free fall is far beyond the sink-rate limit.
+    assert table["crash_causes"]["ground"] + table["crash_criteria"]["fast_descent"] >= 8
+
+
 def test_pursuit_counts_are_recovered_exactly_from_the_rules_reward_terms():
     env = make("pursuit_evasion", n_worlds=3)
     cfg = env.cfg
@@ -106,25 +119,49 @@ def test_pursuit_counts_are_recovered_exactly_from_the_rules_reward_terms():
     assert finals["evader_win"].tolist() == [False, False, True]
 
 
-def test_landing_table_counts_results_and_mean_error():
+def test_landing_table_counts_results_causes_and_offsets():
+    bit = {name: 1 << i for i, name in enumerate(CRASH_CAUSES)}
     finals = {
-        "landed": np.array([True, False, True, False]),
-        "crashed": np.array([False, True, False, False]),
-        "out_of_bounds": np.array([False, False, False, False]),
-        "timeout": np.array([False, False, False, True]),
-        "dx": np.array([0.03, 0.3, 0.0, 1.0]),
-        "dy": np.array([0.04, -0.4, 0.01, 0.0]),
-        "d": np.array([0.05, 0.5, 0.01, 1.0]),
+        "landed": np.array([True, False, True, False, False]),
+        "crashed": np.array([False, True, False, False, True]),
+        "out_of_bounds": np.array([False, False, False, False, False]),
+        "timeout": np.array([False, False, False, True, False]),
+        "dx": np.array([0.03, 0.3, 0.0, 1.0, 0.0]),
+        "dy": np.array([0.04, -0.4, 0.01, 0.0, 0.2]),
+        "d": np.array([0.05, 0.5, 0.01, 1.0, 0.2]),
+        "crash_causes": np.array(
+            [0, bit["sliding"] | bit["fast_descent"], 0, 0, bit["ground"]], np.int32
+        ),
     }
     table = landing_table(finals)
-    assert table["landed"] == 2 and table["landing_rate"] == 0.5
-    assert [t["result"] for t in table["trials"]] == ["Success", "Crash", "Success", "Timeout"]
-    assert table["mean_error"] == pytest.approx(0.39)
+    assert table["landed"] == 2 and table["landing_rate"] == 0.4 and table["crashed"] == 2
+    assert [t["result"] for t in table["trials"]] == [
+        "Success",
+        "Crash",
+        "Success",
+        "Timeout",
+        "Crash",
+    ]
+    # Each crash once by its first cause; every failed criterion in crash_criteria.
+    assert [t["cause"] for t in table["trials"]] == [None, "fast_descent", None, None, "ground"]
+    assert sum(table["crash_causes"].values()) == table["crashed"]
+    assert table["crash_causes"]["fast_descent"] == 1 and table["crash_causes"]["sliding"] == 0
+    assert table["crash_criteria"]["sliding"] == 1 and table["crash_criteria"]["ground"] == 1
+    assert table["mean_error"] == pytest.approx(0.352)
     assert table["mean_error_landed"] == pytest.approx(0.03)
+    landed = table["offsets_landed"]
+    assert landed["dx"]["mean"] == pytest.approx(0.015) and landed["dx"]["std"] == pytest.approx(
+        0.015
+    )
+    assert table["offsets"]["d"]["std"] == pytest.approx(np.std(finals["d"]))
     text = format_landing_table("MLP", table, max_rows=2)
-    assert "**MLP** (Success Rate: 2/4, 50%, Mean Error: 0.390 m)" in text
-    assert "| T2 | Crash | 0.300 | -0.400 | 0.500 |" in text
-    assert "2 more trials" in text
+    assert "**MLP** (Success Rate: 2/5, 40%, Mean Error: 0.352 m)" in text
+    assert "| T2 | Crash (fast descent) | 0.300 | -0.400 | 0.500 |" in text
+    assert "Crashes by primary cause: ground 1, fast descent 1" in text
+    assert "landed (mean ± std, m): Δx 0.015 ± 0.015" in text
+    assert "3 more trials" in text
+    none_landed = landing_table({k: v[3:] for k, v in finals.items()})
+    assert none_landed["offsets_landed"] is None and none_landed["mean_error_landed"] is None
 
 
 def test_runner_rejects_a_non_positive_step_count():

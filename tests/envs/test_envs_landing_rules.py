@@ -6,7 +6,7 @@ import pytest
 from rotations import rot_rpy
 
 from marlmpc.envs.landing.config import LEVELS, LandingConfig
-from marlmpc.envs.landing.events import landing_events
+from marlmpc.envs.landing.events import CRASH_CAUSES, landing_events
 from marlmpc.envs.landing.observations import (
     LandingFrame,
     drone_observation,
@@ -14,6 +14,7 @@ from marlmpc.envs.landing.observations import (
     rover_observation,
 )
 from marlmpc.envs.landing.rewards import ALL_TERMS, agent_rewards, reward_terms
+from marlmpc.eval.outcomes import primary_cause
 
 CFG = LandingConfig(n_worlds=1)
 H = CFG.pad_height
@@ -164,23 +165,57 @@ def test_pad_contact_height_and_the_crash_height():
 
 
 @pytest.mark.parametrize(
-    "why, kwargs",
+    "why, kwargs, causes",
     [
-        ("fast touchdown", dict(pos=(0.0, 0.0, H + 0.02), vel=(0.0, 0.0, -1.0))),
-        ("outside the zone", dict(pos=(0.11, 0.0, H + 0.02), vel=(0.0, 0.0, -0.03))),
-        ("sliding", dict(pos=(0.0, 0.0, H + 0.02), vel=(0.5, 0.0, -0.03))),
-        ("tilted", dict(pos=(0.0, 0.0, H + 0.02), vel=(0.0, 0.0, -0.03), rpy=(0.4, 0.0, 0.0))),
-        ("under the pad", dict(pos=(0.0, 0.0, 0.5 * H), vel=(0.0, 0.0, 0.0))),
-        ("ground beside the rover", dict(pos=(1.0, 0.0, 0.05), vel=(0.0, 0.0, -0.2))),
+        (
+            "fast touchdown",
+            dict(pos=(0.0, 0.0, H + 0.02), vel=(0.0, 0.0, -1.0)),
+            {"fast_descent"},
+        ),
+        (
+            "outside the zone",
+            dict(pos=(0.11, 0.0, H + 0.02), vel=(0.0, 0.0, -0.03)),
+            {"outside_zone"},
+        ),
+        ("sliding", dict(pos=(0.0, 0.0, H + 0.02), vel=(0.5, 0.0, -0.03)), {"sliding"}),
+        (
+            "tilted",
+            dict(pos=(0.0, 0.0, H + 0.02), vel=(0.0, 0.0, -0.03), rpy=(0.4, 0.0, 0.0)),
+            {"tilted"},
+        ),
+        ("rising", dict(pos=(0.0, 0.0, H + 0.02), vel=(0.0, 0.0, 0.1)), {"rising"}),
+        ("under the pad", dict(pos=(0.0, 0.0, 0.5 * H), vel=(0.0, 0.0, 0.0)), {"under_pad"}),
+        (
+            "ground beside the rover",
+            dict(pos=(1.0, 0.0, 0.05), vel=(0.0, 0.0, -0.2)),
+            {"ground"},
+        ),
+        (
+            "fast, sliding and off the zone at once",
+            dict(pos=(0.11, 0.0, H + 0.02), vel=(0.5, 0.0, -1.0)),
+            {"outside_zone", "fast_descent", "sliding"},
+        ),
     ],
 )
-def test_bad_touchdowns_are_crashes(why, kwargs):
+def test_bad_touchdowns_are_crashes_with_their_causes(why, kwargs, causes):
     f = frame(**kwargs)
     ev = events_of(f)
     assert bool(ev.crashed[0]) and not bool(ev.landed[0]), why
+    mask = int(ev.crash_causes[0])
+    assert {c for i, c in enumerate(CRASH_CAUSES) if mask >> i & 1} == causes, why
+    assert primary_cause(mask) == min(causes, key=CRASH_CAUSES.index)
     terms = terms_of(f, 0.0, 0.0, ev)
     assert float(terms["crash"][0]) == -50.0
     assert float(terms["landing_bonus"][0]) == 0.0
+
+
+def test_only_crashes_have_causes():
+    soft = frame(pos=(0.0, 0.0, H + 0.01), vel=(0.0, 0.0, -0.05))
+    flying_tilted = frame(pos=(0.0, 0.0, 1.0), vel=(0.0, 0.0, 1.0), rpy=(0.5, 0.0, 0.0))
+    for f in (soft, flying_tilted):
+        assert int(events_of(f).crash_causes[0]) == 0
+    assert bool(events_of(soft).landed[0])
+    assert primary_cause(0) is None
 
 
 def test_drone_beside_the_pad_at_pad_height_is_not_a_landing():

@@ -14,7 +14,8 @@ force and torque act on the drone. Observations, events and rewards: ``observati
 ``events``, ``rewards``; settings: ``config``.
 
 ``infos`` adds to the contract ``events`` {landed, crashed, out_of_bounds, rover_at_edge,
-pad_contact}: (n,) bool of the step, before the reset. Both agents stay active (``alive``)
+pad_contact}: (n,) bool of the step, before the reset, and crash_causes, (n,) int32 bit mask
+over ``events.CRASH_CAUSES``. Both agents stay active (``alive``)
 until an event ends the episode.
 """
 
@@ -231,6 +232,7 @@ class LandingEnv(SpecDims):
                 "out_of_bounds": events.out_of_bounds,
                 "rover_at_edge": events.rover_at_edge,
                 "pad_contact": events.pad_contact,
+                "crash_causes": events.crash_causes,
             },
         }
         rewards = {"drone": r_drone, "rover": r_rover}

@@ -12,6 +12,11 @@
 - Out of bounds: the drone leaves |x|, |y| <= arena_half_size or rises above
   arena_max_height (checked only when neither of the above happened).
 - Rover at edge: the rover touches |x|, |y| = rover_arena_half_size (it is held there).
+
+Every crash carries the causes it was decided by, a bit mask over ``CRASH_CAUSES``: the
+ground (below ``crash_height`` without pad contact) or, on the pad, each landing criterion
+it failed (under the pad surface, outside the zone, too fast down, sliding, tilted, rising).
+A crash has at least one cause; its first in ``CRASH_CAUSES`` order is its primary cause.
 """
 
 from __future__ import annotations
@@ -25,17 +30,30 @@ from marlmpc.envs.landing.observations import LandingFrame
 
 Array = jax.Array
 
+# Crash causes in priority order: bit i of ``LandingEvents.crash_causes`` is cause i.
+CRASH_CAUSES = (
+    "ground",
+    "under_pad",
+    "outside_zone",
+    "fast_descent",
+    "sliding",
+    "tilted",
+    "rising",
+)
+
 
 @struct.dataclass
 class LandingEvents:
     """(n,) bool flags per world; ``landed``, ``crashed`` and ``out_of_bounds`` exclude each
-    other, and any of them ends the episode."""
+    other, and any of them ends the episode; ``crash_causes`` (n,) int32, the bit mask of a
+    crash's causes over ``CRASH_CAUSES`` (0 where no crash)."""
 
     pad_contact: Array
     landed: Array
     crashed: Array
     out_of_bounds: Array
     rover_at_edge: Array
+    crash_causes: Array
 
     @property
     def terminated(self) -> Array:
@@ -57,16 +75,23 @@ def landing_events(
     pad_contact = over_pad & (z - cfg.pad_height <= cfg.contact_height)
     rel = f.rel_vel
     tilt = jnp.max(jnp.abs(f.drone_rpy[:, :2]), axis=-1)
-    gentle = (
-        (z >= cfg.pad_height)
-        & (d_xy < zone_radius)
-        & (jnp.linalg.norm(rel[:, :2], axis=-1) < cfg.landing_max_rel_xy_speed)
-        & (f.drone_vel[:, 2] <= 0.0)
-        & (-f.drone_vel[:, 2] < max_descent_speed)
-        & (tilt < cfg.landing_max_tilt)
-    )
+    vz = f.drone_vel[:, 2]
+    failed = {  # each landing criterion, True where it fails
+        "under_pad": z < cfg.pad_height,
+        "outside_zone": d_xy >= zone_radius,
+        "fast_descent": -vz >= max_descent_speed,
+        "sliding": jnp.linalg.norm(rel[:, :2], axis=-1) >= cfg.landing_max_rel_xy_speed,
+        "tilted": tilt >= cfg.landing_max_tilt,
+        "rising": vz > 0.0,
+    }
+    gentle = ~jnp.any(jnp.stack(list(failed.values())), axis=0)
     landed = pad_contact & gentle
+    ground = (z < cfg.crash_height) & ~pad_contact
     crashed = (pad_contact & ~gentle) | (z < cfg.crash_height)
+    causes = {"ground": ground} | {k: pad_contact & v for k, v in failed.items()}
+    crash_causes = sum(
+        jnp.where(causes[name], 1 << i, 0) for i, name in enumerate(CRASH_CAUSES)
+    ).astype(jnp.int32)
     xy_out = jnp.any(jnp.abs(f.drone_pos[:, :2]) > cfg.arena_half_size, axis=-1)
     oob = (xy_out | (z > cfg.arena_max_height)) & ~landed & ~crashed
     return LandingEvents(
@@ -75,4 +100,5 @@ def landing_events(
         crashed=crashed,
         out_of_bounds=oob,
         rover_at_edge=jnp.asarray(rover_at_edge, bool),
+        crash_causes=jnp.where(crashed, crash_causes, 0),
     )

@@ -7,7 +7,7 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 64.0
+max_minutes: 137.0
 stop_level: 5
 stop_world_steps: 10000000
 seed: 1

@@ -1,5 +1,5 @@
-# resolved config of run 'pe_mlp512t_s1'
-name: pe_mlp512t_s1
+# resolved config of run 'pe_mlp512t_s2'
+name: pe_mlp512t_s2
 env: pursuit_evasion
 env_kwargs: {}
 level: 1
@@ -7,10 +7,10 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 64.0
+max_minutes: 124.0
 stop_level: 5
 stop_world_steps: 10000000
-seed: 1
+seed: 2
 checkpoint_every: 10
 ppo:
   n_worlds: 128

@@ -2,6 +2,7 @@
 written by MAPPO's own checkpoint code), and the figures' panels."""
 
 import csv
+import dataclasses
 import json
 
 import imageio.v3 as iio
@@ -90,6 +91,15 @@ def test_eval_transfer_runs_the_perturbed_world_and_says_so(run_dir, capsys):
     assert report["transfer"]["mass_error"] == 0.1 and report["transfer"]["latency_steps"] == 1
     assert len(report["table"]["trials"]) == 4
     assert "transfer world" in capsys.readouterr().out
+    # One perturbation alone (benchmarks/transfer_causes.py): the report names that world.
+    from marlmpc.envs.landing.transfer import NONE
+    from marlmpc.eval.evaluate import evaluate_run
+
+    late = dataclasses.replace(NONE, latency_steps=1)
+    alone, _ = evaluate_run(run_dir, episodes=4, transfer=late)
+    assert alone["transfer"] == dataclasses.asdict(late)
+    with pytest.raises(TypeError, match="a bool or a TransferConfig"):
+        evaluate_run(run_dir, episodes=4, transfer="yes")
 
 
 @pytest.mark.slow

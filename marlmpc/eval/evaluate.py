@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from marlmpc.envs import drone_world as dw
+from marlmpc.envs.landing.transfer import TransferConfig, TransferLanding
 from marlmpc.eval.episodes import Controller, EpisodeResults, episode_runner, learned_controller
 from marlmpc.eval.outcomes import NoEvaluation, landing_table, pursuit_table, summary_for
 from marlmpc.eval.runs import LoadedRun, eval_env, load_run
@@ -81,11 +82,12 @@ def evaluate_run(
     seed: int = 0,
     randomize: bool = False,
     trace: bool = False,
-    transfer: bool = False,
+    transfer: bool | TransferConfig = False,
 ) -> tuple[dict[str, Any], EpisodeResults]:
     """Evaluate a trained run with deterministic (mean) actions on ``episodes`` seeded
     episodes at ``level`` (default: the level its checkpoint reached); ``transfer``
-    (landing only): in the perturbed world of ``marlmpc.envs.landing.transfer``.
+    (landing only): True for the perturbed world of ``marlmpc.envs.landing.transfer``
+    (``TransferConfig()``), or that world with other errors (a ``TransferConfig``).
 
     Returns:
         (report, results): a JSON-ready dict {run, env, level, episodes, seed, randomize,
@@ -98,14 +100,15 @@ def evaluate_run(
     level = run.level if level is None else level
     env = eval_env(run.config, episodes, level, randomize)
     perturbed = None
-    if transfer:
+    if transfer is not False:
         if run.config.env != "rover_landing":
             raise NoEvaluation(
                 f"transfer trials are defined for rover_landing, not {run.config.env}"
             )
-        from marlmpc.envs.landing.transfer import TransferConfig, TransferLanding
-
-        env = TransferLanding(env, TransferConfig())
+        world = TransferConfig() if transfer is True else transfer
+        if not isinstance(world, TransferConfig):
+            raise TypeError(f"transfer must be a bool or a TransferConfig, got {world!r}")
+        env = TransferLanding(env, world)
         perturbed = dataclasses.asdict(env.transfer)
     results = run_episodes(
         env, run.config.env, learned_controller(env, run.learners), run.params, seed, trace

@@ -12,7 +12,6 @@ pursuit_evasion_mlp_512x2 pursuit_evasion_mpc [--repeats 2 --json OUT]``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import jax
@@ -54,6 +53,8 @@ def measure(preset: str, repeats: int) -> dict:
 
 
 def main() -> None:
+    from train import write_json  # this folder's training benchmark
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("presets", nargs="+", help="preset names (configs/<name>.yaml)")
     parser.add_argument("--repeats", type=int, default=2, help="timed iterations each")
@@ -72,9 +73,7 @@ def main() -> None:
             f" {base['preset']}",
             flush=True,
         )
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=2)
+    write_json(args.json, results)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,14 @@ def timed(fn, *args, repeats: int = 1):
     return (time.perf_counter() - tic) / repeats
 
 
+def write_json(path: str | None, results: list[dict]) -> None:
+    """Write a benchmark's result rows to ``path`` as JSON (nothing if None); also used by
+    the other scripts here that take ``--json``."""
+    if path:
+        with open(path, "w") as f:
+            json.dump(results, f, indent=2)
+
+
 def measure(
     env_name: str,
     kind: str,
@@ -243,9 +251,7 @@ def main() -> None:
                     f"{env_name:16s} {r['actor']} {r['mpc_update'] or ''}: {r['cpu']} / all cores"
                     f" speed {base['iteration_s'] / r['iteration_s']:.2f}x"
                 )
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=2)
+    write_json(args.json, results)
 
 
 if __name__ == "__main__":

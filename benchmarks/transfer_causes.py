@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 
 from marlmpc.envs.landing.transfer import NONE, TransferConfig
 from marlmpc.eval.evaluate import evaluate_run
@@ -43,6 +42,8 @@ WORLDS = {
 
 
 def main() -> None:
+    from train import write_json  # this folder's training benchmark
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", help="landing run directories")
     parser.add_argument("--episodes", type=int, default=200)
@@ -66,9 +67,7 @@ def main() -> None:
                 f" {causes}",
                 flush=True,
             )
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=2)
+    write_json(args.json, results)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,15 @@
 """Shared pytest set-up: a persistent JAX compilation cache under the project, and each
 pytest-xdist worker pinned to its own CPU core (``marlmpc.hostcpu``: XLA runs faster on one
-core than spread over several, and the workers then do not compete)."""
+core than spread over several, and the workers then do not compete), and XLA's optimizations
+off (``jax_disable_most_optimizations``).
+
+Why the last: CI starts from a clean clone, so every program is compiled cold, and most tests
+spend most of their time in XLA's compiler: two MPC tests took 634 s cold, 101 s warm, and
+344 s cold with the optimizations off; the whole suite 2,834 s, then 2,377 s (2026-12-17,
+2 workers; per test: docs/results/test_durations.txt). Tests that mostly
+run compiled code (a training, policy evaluations) can be slower; the suite is faster, and
+the same tests pass with the flag on or off.
+"""
 
 import os
 from pathlib import Path
@@ -27,3 +36,4 @@ _CACHE.mkdir(parents=True, exist_ok=True)
 jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+jax.config.update("jax_disable_most_optimizations", True)

@@ -7,7 +7,7 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 18.0
+max_minutes: 11.0
 stop_level: null
 stop_world_steps: 120000000
 seed: 0

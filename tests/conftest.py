@@ -8,11 +8,19 @@ spend most of their time in XLA's compiler: two MPC tests took 634 s cold, 101 s
 344 s cold with the optimizations off; the whole suite 2,834 s, then 2,377 s (2026-12-17,
 2 workers; per test: docs/results/test_durations.txt). Tests that mostly
 run compiled code (a training, policy evaluations) can be slower; the suite is faster, and
-the same tests pass with the flag on or off.
+the same tests pass with the flag on or off. A test marked ``optimized`` (one that mostly
+runs compiled code, such as a training) compiles with the optimizations on.
+
+Files run longest first (their seconds in ``tests/durations.txt``, written by
+``benchmarks/test_durations.py``; files not listed there last): with ``--dist loadfile
+--no-loadscope-reorder`` the two workers take files in this order, so a long file does not
+end the run alone on one worker while the other idles.
 """
 
 import os
 from pathlib import Path
+
+import pytest
 
 from marlmpc import hostcpu
 
@@ -37,3 +45,43 @@ jax.config.update("jax_compilation_cache_dir", str(_CACHE))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 jax.config.update("jax_disable_most_optimizations", True)
+
+
+_DURATIONS = Path(__file__).with_name("durations.txt")
+
+
+def _seconds_per_file() -> dict[str, float]:
+    """{test file: measured seconds of its tests} from tests/durations.txt (empty if absent)."""
+    seconds: dict[str, float] = {}
+    if not _DURATIONS.exists():
+        return seconds
+    for line in _DURATIONS.read_text().splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            value, nodeid = line.split(maxsplit=1)
+            path = nodeid.split("::")[0]
+            seconds[path] = seconds.get(path, 0.0) + float(value)
+    return seconds
+
+
+def pytest_collection_modifyitems(config, items):
+    """Order the files by measured seconds, longest first; keep the order within a file."""
+    seconds = _seconds_per_file()
+    path = lambda item: item.nodeid.split("::")[0]  # noqa: E731
+    first = {}
+    for i, item in enumerate(items):
+        first.setdefault(path(item), i)
+    items.sort(key=lambda item: (-seconds.get(path(item), 0.0), first[path(item)]))
+
+
+@pytest.fixture(autouse=True)
+def _optimized_compilation(request):
+    """XLA's optimizations on while a test marked ``optimized`` runs (the flag is read at
+    each compilation, and it is part of the persistent cache's key)."""
+    if request.node.get_closest_marker("optimized") is None:
+        yield
+        return
+    jax.config.update("jax_disable_most_optimizations", False)
+    try:
+        yield
+    finally:
+        jax.config.update("jax_disable_most_optimizations", True)

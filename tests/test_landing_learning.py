@@ -38,6 +38,7 @@ def _rate(landed: list[float], episodes: list[float]) -> float:
 
 
 @pytest.mark.slow
+@pytest.mark.optimized  # 80 training iterations: compiled code dominates
 def test_mpc_actors_raise_the_landing_rate():
     overrides = {k: v for k, v in QUICKSTART.items() if k not in ("name", "max_minutes")}
     config = load_preset(QUICKSTART_PRESET, overrides)

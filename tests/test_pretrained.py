@@ -29,6 +29,7 @@ def test_every_shipped_policy_is_tested():
 
 
 @pytest.mark.slow
+@pytest.mark.optimized  # evaluation episodes: compiled code dominates
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_shipped_policy_reaches_its_quoted_rate(name):
     key, level, quoted = SHIPPED[name]

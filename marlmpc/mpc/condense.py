@@ -119,13 +119,28 @@ def constant_jacobian(ocp: OCP) -> np.ndarray | None:
     return jac * half[None, :]
 
 
-def objective(ocp: OCP, v: jax.Array, p: Params) -> jax.Array:
-    """Exact cost (scalar) of the scaled controls v (n,)."""
-    u = controls(ocp, v)
-    xs = rollout(ocp, p.x0, u)
+def _cost(xs: jax.Array, u: jax.Array, p: Params) -> jax.Array:
+    """Least-squares cost (scalar) of states xs (N+1, nx) and controls u (N, nu)."""
     y = jnp.concatenate([xs[:-1], u], axis=1)
     stage = 0.5 * jnp.sum(p.W * (y - p.yref) ** 2)
     return stage + 0.5 * jnp.sum(p.W_N * (xs[-1] - p.yref_N) ** 2)
+
+
+def objective_and_constraints(ocp: OCP, v: jax.Array, p: Params) -> tuple[jax.Array, jax.Array]:
+    """(cost (scalar), general inequality values (m,)) of v (n,) from one rollout.
+
+    One rollout instead of two halves the program that differentiates both (the exact
+    Lagrangian Hessian is the largest part of a solve with a nonlinear h).
+    """
+    u = controls(ocp, v)
+    xs = rollout(ocp, p.x0, u)
+    return _cost(xs, u, p), general_constraints(ocp, xs, u)
+
+
+def lagrangian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.Array) -> jax.Array:
+    """Scaled Lagrangian c J(v) + z^T g(v) (scalar); c the objective scale, z (m,)."""
+    cost, g = objective_and_constraints(ocp, v, p)
+    return c * cost + jnp.dot(z, g)
 
 
 def constraints(ocp: OCP, v: jax.Array, p: Params) -> jax.Array:

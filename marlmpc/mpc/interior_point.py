@@ -19,6 +19,8 @@ floored so that the linearization error of h cannot freeze the iterate.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -125,9 +127,7 @@ def lagrangian_hessians(
     least H (so it is positive semidefinite and no worse conditioned).
     """
 
-    def lagrangian(vi, pi, ci, zi):
-        return ci * condense.objective(ocp, vi, pi) + jnp.dot(zi, condense.constraints(ocp, vi, pi))
-
+    lagrangian = functools.partial(condense.lagrangian, ocp)
     # Forward over forward: for these small n it compiles ~8x faster than jax.hessian.
     exact = jax.vmap(jax.jacfwd(jax.jacfwd(lagrangian)))(v, params, scale, z_g)
     exact = 0.5 * (exact + jnp.swapaxes(exact, 1, 2))

@@ -11,6 +11,8 @@ regularization: four wheel limits can be active in a 3-D control space), and
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 
@@ -39,10 +41,11 @@ def params_cotangent(
     eps = settings.regularization(dtype)
     z_g = z[:, 2 * n :]
 
-    def lagrangian(vi, pi, ci, zi):
-        return ci * condense.objective(ocp, vi, pi) + jnp.dot(zi, condense.constraints(ocp, vi, pi))
-
-    hess = jax.vmap(jax.hessian(lagrangian))(v, params, scale, z_g)
+    # Forward over forward, as in the interior point: it compiles faster than jax.hessian
+    # (reverse over forward) at these small n, to the same values.
+    lagrangian = functools.partial(condense.lagrangian, ocp)
+    hess = jax.vmap(jax.jacfwd(jax.jacfwd(lagrangian)))(v, params, scale, z_g)
+    hess = 0.5 * (hess + jnp.swapaxes(hess, 1, 2))
     jac_g = jax.vmap(jax.jacfwd(lambda vi, pi: condense.constraints(ocp, vi, pi)))(v, params)
     norm = jnp.maximum(jnp.linalg.norm(jac_g, axis=2), 1e-12)  # (B, m)
     rows = interior_point._Rows(jac_g / norm[:, :, None], n)
@@ -52,9 +55,10 @@ def params_cotangent(
     b_g = (active * rows.mul(a) / eps)[:, 2 * n :] / norm
 
     def phi(pi, vi, ai, bi, ci, zi):
-        obj = jax.jvp(lambda x: condense.objective(ocp, x, pi), (vi,), (ai,))[1]
-        con, dcon = jax.jvp(lambda x: condense.constraints(ocp, x, pi), (vi,), (ai,))
-        return ci * obj + jnp.dot(zi, dcon) + jnp.dot(bi, con)
+        (_, con), (dobj, dcon) = jax.jvp(
+            lambda x: condense.objective_and_constraints(ocp, x, pi), (vi,), (ai,)
+        )
+        return ci * dobj + jnp.dot(zi, dcon) + jnp.dot(bi, con)
 
     grads = jax.vmap(jax.grad(phi))(params, v, a, b_g, scale, z_g)
     return jax.tree.map(lambda t: -_finite(t), grads)

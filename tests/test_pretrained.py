@@ -20,7 +20,7 @@ EPISODES = 64
 # name: (env's success key in the outcome table, level, quoted rate on 500 episodes)
 SHIPPED = {
     "pe_mpc_256x2": ("evader_win_rate", 10, 0.816),
-    "pe_mlp_512x2": ("evader_win_rate", 10, 0.828),
+    "pe_mlp_512x2": ("evader_win_rate", 10, 0.782),
 }
 
 

@@ -1,5 +1,5 @@
-# resolved config of run 'pe_mlp512_s0'
-name: pe_mlp512_s0
+# resolved config of run 'pe_mlp512t_s0'
+name: pe_mlp512t_s0
 env: pursuit_evasion
 env_kwargs: {}
 level: 1
@@ -7,7 +7,9 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 150.0
+max_minutes: 115.0
+stop_level: null
+stop_world_steps: 120000000
 seed: 0
 checkpoint_every: 10
 ppo:
@@ -33,6 +35,7 @@ actor:
   hidden:
   - 512
   - 512
+  mlp_mean: tanh
   log_std_init: null
   mpc_horizon: 2
   mpc_dt: 0.02
@@ -41,5 +44,5 @@ actor:
   mpc_cost: null
 critic:
   hidden:
-  - 256
-  - 256
+  - 512
+  - 512

@@ -7,7 +7,7 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 44.0
+max_minutes: 115.0
 stop_level: null
 stop_world_steps: 120000000
 seed: 0

@@ -1,7 +1,8 @@
 """Shared pytest set-up: a persistent JAX compilation cache under the project, and each
 pytest-xdist worker pinned to its own CPU core (``marlmpc.hostcpu``: XLA runs faster on one
 core than spread over several, and the workers then do not compete), and XLA's optimizations
-off (``jax_disable_most_optimizations``).
+off (``jax_disable_most_optimizations``), in the test process and in the commands it runs
+as subprocesses.
 
 Why the last: CI starts from a clean clone, so every program is compiled cold, and most tests
 spend most of their time in XLA's compiler: two MPC tests took 634 s cold, 101 s warm, and
@@ -41,10 +42,16 @@ jax.config.update("jax_num_cpu_devices", 2)
 
 _CACHE = Path(__file__).resolve().parents[1] / ".cache" / "jax"
 _CACHE.mkdir(parents=True, exist_ok=True)
-jax.config.update("jax_compilation_cache_dir", str(_CACHE))
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-jax.config.update("jax_disable_most_optimizations", True)
+_JAX = {
+    "jax_compilation_cache_dir": str(_CACHE),
+    "jax_persistent_cache_min_compile_time_secs": 0.5,
+    "jax_persistent_cache_min_entry_size_bytes": 0,
+    "jax_disable_most_optimizations": True,
+}
+for _name, _value in _JAX.items():
+    jax.config.update(_name, _value)
+    # The same for the commands that tests run as subprocesses (JAX reads JAX_<NAME>).
+    os.environ[_name.upper()] = str(_value).lower() if isinstance(_value, bool) else str(_value)
 
 
 _DURATIONS = Path(__file__).with_name("durations.txt")

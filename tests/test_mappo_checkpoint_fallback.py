@@ -47,12 +47,21 @@ def test_save_keeps_the_previous_checkpoint_and_restores_exactly(tmp_path):
     assert json.loads((tmp_path / PREVIOUS_META).read_text())["iteration"] == 2
     state, meta = ckpt.load(tmp_path, _state(0))
     assert meta["iteration"] == 3 and meta["n_leaves"] == 4
+    # A template of shapes alone (MAPPO.template()) restores the same state.
+    shapes, _ = ckpt.load(tmp_path, jax.eval_shape(lambda: _state(0)))
     want = _state(3)
-    for x, y in zip(jax.tree.leaves(state), jax.tree.leaves(want), strict=True):
-        if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
-            x, y = jax.random.key_data(x), jax.random.key_data(y)
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-        assert x.dtype == y.dtype
+    for restored in (state, shapes):
+        for x, y in zip(jax.tree.leaves(restored), jax.tree.leaves(want), strict=True):
+            if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key):
+                assert jax.random.key_impl(x) == jax.random.key_impl(y)
+                x, y = jax.random.key_data(x), jax.random.key_data(y)
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+            assert x.dtype == y.dtype
+    rbg = {"key": jax.random.key(1, impl="rbg")}
+    ckpt.save(tmp_path / "rbg", rbg, {"iteration": 1})
+    key = ckpt.load(tmp_path / "rbg", jax.eval_shape(lambda: rbg))[0]["key"]
+    assert str(jax.random.key_impl(key)) == "rbg"
+    np.testing.assert_array_equal(jax.random.key_data(key), jax.random.key_data(rbg["key"]))
 
 
 @pytest.mark.parametrize(

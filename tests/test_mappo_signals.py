@@ -42,6 +42,9 @@ class CountingAlgo:
     def init(self, key=None) -> _State:
         return _State(jnp.zeros(3), _Curriculum(jnp.asarray(1)), jnp.zeros((), jnp.int32))
 
+    def template(self) -> _State:
+        return jax.eval_shape(self.init)
+
     @staticmethod
     def place(state: _State) -> _State:
         return state

@@ -80,7 +80,7 @@ def load_run(run_dir: Path) -> LoadedRun:
     saved = checkpoint.read(run_dir)
     # The template state must have the training shapes (worlds, warm starts) to restore.
     algo = MAPPO(make_env(config), config)
-    state = checkpoint.restore(saved, algo.init())
+    state = checkpoint.restore(saved, algo.template())
     return LoadedRun(
         run_dir=run_dir,
         config=config,

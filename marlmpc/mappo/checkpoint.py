@@ -1,7 +1,7 @@
 """Saving and restoring a whole TrainState (params, optimizer state, worlds, curriculum
 level, RNG key, iteration) as one ``.npz`` of its leaves plus a JSON side file.
 
-Restoring needs a template state of the same structure (``MAPPO.init()``), so the file
+Restoring needs a template of the state's structure (``MAPPO.template()``), so the file
 holds only arrays and no pickled code. The metadata (iteration, world-steps, ...) is stored
 inside the ``.npz`` too (entry ``__meta__``, UTF-8 JSON bytes), so a file is complete on its
 own; ``checkpoint.json`` mirrors it for people and scripts.
@@ -72,6 +72,17 @@ class Saved:
 
 def _is_key(x: Any) -> bool:
     return hasattr(x, "dtype") and jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def _key_layout(key: Any) -> tuple[tuple[int, ...], Any]:
+    """(shape of its data, PRNG implementation) of a key array or a key ``ShapeDtypeStruct``."""
+    impl = []
+
+    def data(k: jax.Array) -> jax.Array:
+        impl.append(jax.random.key_impl(k))
+        return jax.random.key_data(k)
+
+    return jax.eval_shape(data, key).shape, impl[0]
 
 
 def _side(path: Path) -> Path:
@@ -184,7 +195,8 @@ def read(directory: Path) -> Saved:
 
 
 def restore(saved: Saved, template: Any) -> Any:
-    """``saved`` rebuilt on the structure, dtypes and key types of ``template``.
+    """``saved`` rebuilt on the structure, dtypes and key types of ``template`` (arrays or
+    ``jax.ShapeDtypeStruct`` leaves).
 
     Raises:
         CheckpointMismatch: the leaves do not fit the template (another config or version).
@@ -197,14 +209,14 @@ def restore(saved: Saved, template: Any) -> Any:
         )
     restored = []
     for i, (new, old) in enumerate(zip(saved.leaves, leaves, strict=True)):
-        expected = jax.random.key_data(old).shape if _is_key(old) else np.shape(old)
+        expected, impl = _key_layout(old) if _is_key(old) else (np.shape(old), None)
         if new.shape != expected:
             raise CheckpointMismatch(
                 f"checkpoint {saved.path} leaf {i} has shape {new.shape}, the run's state"
                 f" {expected}: it was written with a different config or marlmpc version"
             )
-        if _is_key(old):
-            restored.append(jax.random.wrap_key_data(new, impl=jax.random.key_impl(old)))
+        if impl is not None:
+            restored.append(jax.random.wrap_key_data(new, impl=impl))
         else:
             restored.append(jax.numpy.asarray(new, dtype=old.dtype))
     return jax.tree.unflatten(treedef, restored)

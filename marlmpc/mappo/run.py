@@ -267,10 +267,11 @@ def run_training(
         algo = MAPPO(make_env(config) if env is None else env, config, placement, devices)
     elif _core(algo.config) != _core(config):
         raise ValueError("algo was built from a config that differs in training settings")
-    state = algo.init(jax.random.key(config.seed))
     saved_iteration = None  # iteration held by checkpoint.npz, so none is written twice
-    if saved is not None:
-        state = algo.place(checkpoint.restore(saved, state))
+    if saved is None:
+        state = algo.init(jax.random.key(config.seed))
+    else:
+        state = algo.place(checkpoint.restore(saved, algo.template()))
         if saved.path.name == checkpoint.CHECKPOINT:
             saved_iteration = int(state.iteration)
 

@@ -134,6 +134,12 @@ class MAPPO:
         )
         return self.place(state)
 
+    def template(self) -> TrainState:
+        """The structure, shapes and dtypes of ``init()``'s state as ``jax.ShapeDtypeStruct``
+        leaves, computed without running it: what restoring a checkpoint needs (a crazyflow
+        env's reset, run op by op, compiled some 200 small programs, 10-15 s on one core)."""
+        return jax.eval_shape(self.init, jax.random.key(self.config.seed))
+
     def _fresh_carry(self, env: MultiAgentEnv, key: jax.Array) -> Carry:
         """Freshly reset worlds of ``env`` at the configured level, MPC warm starts cold."""
         obs, env_state = env.reset(key)

@@ -1,10 +1,11 @@
 """The shipped policies under ``pretrained/`` load on a fresh clone and still win (land) as
 often as the results pages quote.
 
-Each policy's quoted figure is its deterministic rate on 500 seeded episodes (seed 1, the
-results page's command); here 64 other seeded episodes (seed 0) must reach that figure
-minus 3 binomial standard deviations of a 64-episode rate, sqrt(p (1 - p) / 64): a fresh
-draw of episodes, not the same ones, so only a policy that got worse fails.
+Each policy's quoted figure is its deterministic rate on the results page's seeded
+episodes (seed 1: 500 pursuit-evasion episodes, 200 landing trials); here 64 other seeded
+episodes (seed 0) must reach that figure minus 3 binomial standard deviations of a
+64-episode rate, sqrt(p (1 - p) / 64): a fresh draw of episodes, not the same ones, so only
+a policy that got worse fails.
 """
 
 import math
@@ -17,7 +18,7 @@ from marlmpc.eval.evaluate import evaluate_run
 PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
 EPISODES = 64
 
-# name: (env's success key in the outcome table, level, quoted rate on 500 episodes)
+# name: (env's success key in the outcome table, level, quoted rate)
 SHIPPED = {
     "pe_mpc_256x2": ("evader_win_rate", 10, 0.816),
     "pe_mlp_512x2": ("evader_win_rate", 10, 0.782),

@@ -41,39 +41,30 @@ def test_bad_device_counts_are_named_before_a_run_directory_is_made(tmp_path):
     assert not any(tmp_path.iterdir())
 
 
-@pytest.mark.integration
-def test_train_splits_the_worlds_over_two_devices(tmp_path):
-    small = ["--ppo.n-worlds", "8", "--ppo.rollout-length", "16", "--ppo.minibatches", "2"]
-    small += ["--ppo.epochs", "1", "--actor.hidden", "16", "--critic.hidden", "16"]
-    args = ["train", "landing_mlp", "--name", "split", *small, "--total-world-steps", "256"]
-    two = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
-    out = marlmpc(*args, "--runs", str(tmp_path), env=two)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert "rollout split by worlds over 2 cpu devices" in out.stdout
-    assert [r["iteration"] for r in read_metrics(tmp_path / "split")] == [1.0, 2.0]
-    res = marlmpc("train", "--resume", str(tmp_path / "split"), "--devices", "1", env=two)
-    assert res.returncode == 0 and "split by worlds" not in res.stdout, res.stderr[-2000:]
-
-
 @pytest.mark.slow
 @pytest.mark.integration
-def test_train_writes_a_run_refuses_to_overwrite_and_resumes(tmp_path):
+def test_train_writes_a_run_split_over_two_devices_refuses_to_overwrite_and_resumes(tmp_path):
+    """One training serves every check (each `marlmpc train` compiles its iteration anew;
+    an unsplit training from the command line is in test_mappo_signals.py)."""
     small = ["--ppo.n-worlds", "8", "--ppo.rollout-length", "16", "--ppo.minibatches", "2"]
     small += ["--ppo.epochs", "1", "--actor.hidden", "16", "--critic.hidden", "16"]
     args = ["train", "landing_mlp", "--name", "tiny", *small, "--total-world-steps", "256"]
-    args += ["--checkpoint-every", "1", "--runs", str(tmp_path)]
-    out = marlmpc(*args)
+    args += ["--checkpoint-every", "1", "--devices", "2", "--runs", str(tmp_path)]
+    two = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    out = marlmpc(*args, env=two)
     assert out.returncode == 0, out.stderr[-2000:]
+    assert "rollout split by worlds over 2 cpu devices" in out.stdout
     run_dir = tmp_path / "tiny"
     assert {"config.yaml", "metrics.csv", "checkpoint.npz", "checkpoint.json", "tb"} <= {
         p.name for p in run_dir.iterdir()
     }
     assert [r["iteration"] for r in read_metrics(run_dir)] == [1.0, 2.0]
-    again = marlmpc(*args)
+    again = marlmpc(*args, env=two)
     assert again.returncode != 0 and "--force" in again.stderr
-    # Resuming a finished run continues from its checkpoint and leaves its metrics as they were.
-    res = marlmpc("train", "--resume", str(run_dir))
-    assert res.returncode == 0, res.stderr[-2000:]
+    # Resuming a finished run continues from its checkpoint and leaves its metrics as they
+    # were, here on one device.
+    res = marlmpc("train", "--resume", str(run_dir), "--devices", "1", env=two)
+    assert res.returncode == 0 and "split by worlds" not in res.stdout, res.stderr[-2000:]
     assert [r["iteration"] for r in read_metrics(run_dir)] == [1.0, 2.0]
     missing = marlmpc("train", "--resume", str(tmp_path / "nothing"))
     assert missing.returncode != 0 and "no checkpoint" in missing.stderr

@@ -31,9 +31,17 @@ def test_every_shipped_policy_is_tested():
     assert sorted(p.name for p in PRETRAINED.iterdir() if p.is_dir()) == sorted(SHIPPED)
 
 
+# Compiled with XLA's optimizations on: the pursuit-evasion evaluations, whose running
+# dominates. The landing ones took longer that way (cold, one loaded core: MPC 124 s on,
+# 87 s off; MLP 24 s, 22 s).
+OPTIMIZED = {"pe_mpc_256x2", "pe_mlp_512x2"}
+
+
 @pytest.mark.slow
-@pytest.mark.optimized  # evaluation episodes: compiled code dominates
-@pytest.mark.parametrize("name", sorted(SHIPPED))
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=[pytest.mark.optimized] * (n in OPTIMIZED)) for n in sorted(SHIPPED)],
+)
 def test_shipped_policy_reaches_its_quoted_rate(name):
     key, level, quoted = SHIPPED[name]
     report, _ = evaluate_run(PRETRAINED / name, episodes=EPISODES, level=level, seed=0)

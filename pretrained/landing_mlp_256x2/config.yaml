@@ -7,7 +7,7 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 153600000
-max_minutes: 7.0
+max_minutes: 78.0
 stop_level: null
 stop_world_steps: null
 seed: 0

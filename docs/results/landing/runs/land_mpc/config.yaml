@@ -7,7 +7,7 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 153600000
-max_minutes: 47.0
+max_minutes: 13.0
 seed: 0
 checkpoint_every: 10
 ppo:

@@ -1,5 +1,7 @@
 """The joint loss against a hand computation, and the pooled update of a shared actor."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -43,8 +45,7 @@ def setup():
     return env, algo, params, batch
 
 
-def _hand_loss(env, algo, params, batch):
-    cfg = algo.config.ppo
+def _hand_loss(env, algo, params, batch, cfg):
     total = 0.0
     for group in env.policy_groups:
         name = "+".join(group)
@@ -62,7 +63,9 @@ def _hand_loss(env, algo, params, batch):
             adv = np.asarray(batch.advantage[a])
             surr = np.minimum(ratio * adv, np.clip(ratio, 0.8, 1.2) * adv)
             l_clip = -surr[m].mean()
-            entropy = np.sum(0.5 + 0.5 * np.log(2 * np.pi) + log_std)
+            per_dim = 0.5 + 0.5 * np.log(2 * np.pi) + log_std
+            # skrl (<= 2.0, the authors' runs): the mean over samples and action dimensions.
+            entropy = per_dim.mean() if cfg.entropy_reduction == "mean" else per_dim.sum()
             l_actor = l_clip + cfg.entropy_coef * (-entropy)
             one_hot = np.zeros((B, len(group)))
             one_hot[:, i] = 1.0
@@ -77,11 +80,32 @@ def _hand_loss(env, algo, params, batch):
     return total
 
 
-def test_joint_loss_matches_hand_computation(setup):
+@pytest.mark.parametrize("reduction", ["mean", "sum"])
+def test_joint_loss_matches_hand_computation(setup, reduction):
     env, algo, params, batch = setup
-    loss, diag = joint_loss(params, batch, algo.learners, algo.config.ppo)
-    np.testing.assert_allclose(float(loss), _hand_loss(env, algo, params, batch), rtol=2e-5)
+    cfg = dataclasses.replace(algo.config.ppo, entropy_coef=0.5, entropy_reduction=reduction)
+    loss, diag = joint_loss(params, batch, algo.learners, cfg)
+    np.testing.assert_allclose(float(loss), _hand_loss(env, algo, params, batch, cfg), rtol=2e-5)
     assert set(diag) >= {"policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction"}
+
+
+def test_entropy_mean_weighs_a_gaussian_actor_by_its_action_dimension(setup):
+    """The published per-dimension mean is 1/act_dim of the joint entropy's bonus (3 here);
+    the logged entropy stays the joint one."""
+    env, algo, params, batch = setup
+    base = dataclasses.replace(algo.config.ppo, entropy_coef=0.0)
+    losses, logged = {}, {}
+    for reduction in ("mean", "sum"):
+        cfg = dataclasses.replace(base, entropy_coef=0.5, entropy_reduction=reduction)
+        loss, diag = joint_loss(params, batch, algo.learners, cfg)
+        losses[reduction] = float(loss)
+        logged[reduction] = float(diag["entropy"])
+    no_bonus = float(joint_loss(params, batch, algo.learners, base)[0])
+    act_dim = batch.action["a_0"].shape[-1]
+    np.testing.assert_allclose(
+        losses["sum"] - no_bonus, act_dim * (losses["mean"] - no_bonus), rtol=1e-4
+    )
+    assert logged["mean"] == pytest.approx(logged["sum"])
 
 
 def test_dead_samples_do_not_enter_the_loss(setup):

@@ -35,6 +35,12 @@ class PPOConfig:
     """Critic clipping epsilon_c (in normalized value units when normalize_values)."""
     entropy_coef: float = 0.01
     """lambda_entropy, weight of the entropy loss."""
+    entropy_reduction: Literal["mean", "sum"] = "mean"
+    """How the entropy loss combines a Gaussian actor's action dimensions: 'mean' averages
+    the per-dimension entropies (skrl up to 2.0, which trained the authors' runs: the
+    bonus is lambda_entropy / act_dim times the joint entropy), 'sum' takes the joint
+    entropy (this project's runs before 2026-12-17). A categorical actor's entropy is one
+    number per sample either way. The logged ``entropy`` is the joint entropy."""
     value_coef: float = 1.0
     """lambda_critic, weight of the critic loss."""
     max_grad_norm: float = 0.5

@@ -6,6 +6,9 @@ samples are excluded):
     L_clip    = -1/B sum_b min(r_b A_b, clip(r_b, 1 - eps_a, 1 + eps_a) A_b)
     L_entropy = -1/B sum_b H[pi(.|o_b)]
     L_actor   = L_clip + lambda_entropy L_entropy
+
+(``entropy_coef`` here is the weight on the joint entropy H: lambda_entropy / act_dim for
+a Gaussian actor under the published per-dimension mean, ``PPOConfig.entropy_reduction``)
     V_clipped = V_old + clip(V_new - V_old, -eps_c, eps_c)
     L_critic  = 1/B sum_b (V_clipped - R_b)^2
 

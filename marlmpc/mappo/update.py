@@ -17,6 +17,7 @@ from marlmpc.mappo.config import PPOConfig
 from marlmpc.mappo.learners import Learners, trainable
 from marlmpc.mappo.losses import actor_loss, critic_loss, masked_mean
 from marlmpc.policies import distributions
+from marlmpc.policies.actors import ActorOutput
 
 
 @struct.dataclass
@@ -54,6 +55,14 @@ class Batch:
         )
 
 
+def entropy_weight(cfg: PPOConfig, out: ActorOutput) -> float:
+    """The entropy loss's weight on an actor's joint entropy: lambda_entropy, divided by the
+    action dimension for a Gaussian actor under ``entropy_reduction='mean'``."""
+    if cfg.entropy_reduction == "mean" and not out.discrete:
+        return cfg.entropy_coef / out.mean.shape[-1]
+    return cfg.entropy_coef
+
+
 def joint_loss(
     params: dict, batch: Batch, learners: Learners, cfg: PPOConfig
 ) -> tuple[jax.Array, dict]:
@@ -77,7 +86,7 @@ def joint_loss(
                 entropy,
                 mask,
                 cfg.clip_eps,
-                cfg.entropy_coef,
+                entropy_weight(cfg, out),
             )
             v = learners.value(params, name, index, batch.global_state)
             l_critic = critic_loss(

@@ -20,6 +20,7 @@ ppo:
   clip_eps: 0.2
   value_clip_eps: 0.2
   entropy_coef: 0.01
+  entropy_reduction: sum
   value_coef: 1.0
   max_grad_norm: 0.5
   lr: 0.0003

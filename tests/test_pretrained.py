@@ -22,7 +22,7 @@ EPISODES = 64
 SHIPPED = {
     "pe_mpc_256x2": ("evader_win_rate", 10, 0.816),
     "pe_mlp_512x2": ("evader_win_rate", 10, 0.782),
-    "landing_mpc": ("landing_rate", 5, 0.800),
+    "landing_mpc": ("landing_rate", 6, 0.805),
     "landing_mlp_256x2": ("landing_rate", 6, 0.985),
 }
 

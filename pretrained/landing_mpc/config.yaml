@@ -1,4 +1,4 @@
-# resolved config of run 'land_mpc'; its first 93 iterations (to 3.05M world-steps) ran with ppo.mpc_update: resolve
+# resolved config of run 'land_mpc'; its first 93 iterations (to 3.05M world-steps) ran with ppo.mpc_update: resolve; its first 738 iterations (to 24.18M world-steps) ran with ppo.entropy_reduction: sum
 name: land_mpc
 env: rover_landing
 env_kwargs: {}
@@ -7,7 +7,7 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 153600000
-max_minutes: 47.0
+max_minutes: 65.0
 seed: 0
 checkpoint_every: 10
 ppo:
@@ -20,7 +20,7 @@ ppo:
   clip_eps: 0.2
   value_clip_eps: 0.2
   entropy_coef: 0.01
-  entropy_reduction: sum
+  entropy_reduction: mean
   value_coef: 1.0
   max_grad_norm: 0.5
   lr: 0.0003

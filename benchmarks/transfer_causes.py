@@ -3,7 +3,9 @@
 ``marlmpc eval RUN --transfer`` draws every error of ``TransferConfig()`` at once (drone
 mass, thrust coefficient, one step of latency, motion-capture noise, rover wheel speeds).
 This evaluates a run on the same seeded trials in the nominal world, in each perturbation
-alone and in all of them, and prints the landing rate and the crashes by primary cause.
+alone and in all of them (observation noise both raw and through the drone's state
+estimator, which ``--transfer`` uses), and prints the landing rate and the crashes by
+primary cause.
 
 Run: ``python benchmarks/transfer_causes.py RUN... [--episodes 200 --level L --seed 1
 --json OUT]``.
@@ -14,30 +16,28 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from marlmpc.envs.landing.transfer import NONE, TransferConfig
+from marlmpc.envs.landing.transfer import HARSH, NONE, TransferConfig
 from marlmpc.eval.evaluate import evaluate_run
 
 _FULL = TransferConfig()
+_NOISE = ("position_noise", "attitude_noise", "velocity_noise", "heading_noise", "yaw_rate_noise")
 # One world per perturbation group: the full world's errors of that group, the rest zero.
+# The noise is tried raw (as before the estimator existed) and through the estimator.
 WORLDS = {
     "mass": dataclasses.replace(NONE, mass_error=_FULL.mass_error),
     "thrust": dataclasses.replace(NONE, thrust_error=_FULL.thrust_error),
     "latency": dataclasses.replace(NONE, latency_steps=_FULL.latency_steps),
-    "observation noise": dataclasses.replace(
+    "observation noise, raw": dataclasses.replace(NONE, **{k: getattr(_FULL, k) for k in _NOISE}),
+    "observation noise, estimator": dataclasses.replace(
         NONE,
-        **{
-            k: getattr(_FULL, k)
-            for k in (
-                "position_noise",
-                "attitude_noise",
-                "velocity_noise",
-                "heading_noise",
-                "yaw_rate_noise",
-            )
-        },
+        accel_noise=_FULL.accel_noise,
+        estimator=_FULL.estimator,
+        **{k: getattr(_FULL, k) for k in _NOISE},
     ),
     "wheel speeds": dataclasses.replace(NONE, wheel_speed_error=_FULL.wheel_speed_error),
+    "all, raw observations": dataclasses.replace(_FULL, estimator=None),
     "all (--transfer)": _FULL,
+    "harsh (transfer.HARSH)": HARSH,
 }
 
 
@@ -62,7 +62,7 @@ def main() -> None:
                  t["landing_rate"], "crashed": t["crashed"], "crash_causes": causes}
             )  # fmt: skip
             print(
-                f"{run} level {report['level']} {name:18s} landed {t['landed']:3d}/"
+                f"{run} level {report['level']} {name:29s} landed {t['landed']:3d}/"
                 f"{t['episodes']} ({100 * t['landing_rate']:5.1f} %)  crashes {t['crashed']:3d}"
                 f" {causes}",
                 flush=True,

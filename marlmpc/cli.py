@@ -116,8 +116,8 @@ def evaluate(
         cpu: CPU cores: 'all', 'auto' (one free core, so that two jobs use two cores) or a
             core index.
         transfer: landing only: the transfer trials' perturbed world (drone mass +-10 %,
-            thrust +-5 %, 20 ms latency, motion-capture noise, wheel-speed error +-5 %;
-            marlmpc.envs.landing.transfer).
+            thrust +-5 %, 20 ms latency, motion-capture noise seen through the drone's
+            state estimator, wheel-speed error +-5 %; marlmpc.envs.landing.transfer).
     """
     from marlmpc.viz.tasks import run_eval
 

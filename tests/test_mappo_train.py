@@ -181,3 +181,23 @@ def test_stop_at_a_level_or_a_world_step_count_keeps_the_lr_schedule(tmp_path):
         again = run.run_training(stop, run_dir, resume=True, env=env, algo=algo)
         assert int(again.state.iteration) == iterations and again.stopped == why
     assert algo.config.iterations == 8
+
+
+def test_init_from_starts_a_fresh_run_from_trained_parameters(tmp_path, algo):
+    src_dir, src = _train(tmp_path, "source", algo, max_iterations=2)
+    fresh = algo.init(jax.random.key(5))
+    started = run.start_from(fresh, src_dir, env=ToyEnv(n_worlds=8))
+    for x, y in zip(
+        jax.tree.leaves(started.params), jax.tree.leaves(src.state.params), strict=True
+    ):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert int(started.iteration) == 0  # optimizer, worlds and curriculum stay fresh
+    for x, y in zip(
+        jax.tree.leaves(started.opt_state), jax.tree.leaves(fresh.opt_state), strict=True
+    ):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    wider = MAPPO(ToyEnv(n_worlds=8), toy_config(actor={"hidden": [8]}))
+    with pytest.raises(ValueError, match="do not fit"):
+        run.start_from(wider.init(jax.random.key(0)), src_dir, env=ToyEnv(n_worlds=8))
+    with pytest.raises(FileNotFoundError, match="not a run directory"):
+        run.start_from(fresh, tmp_path / "missing", env=ToyEnv(n_worlds=8))

@@ -139,6 +139,8 @@ def with_worlds(env: MultiAgentEnv, n_worlds: int) -> MultiAgentEnv:
     """
     if n_worlds == env.n_worlds:
         return env
+    if hasattr(env, "resized"):
+        return env.resized(n_worlds)
     if dataclasses.is_dataclass(env) and "n_worlds" in {f.name for f in dataclasses.fields(env)}:
         return dataclasses.replace(env, n_worlds=n_worlds)
     cfg = getattr(env, "cfg", None)

@@ -50,9 +50,10 @@ def learned_controller(env: Any, learners: Learners) -> Controller:
         x0 = env.mpc_state(env_state)
         actions, new_warm = {}, {}
         for name in learners.names:
+            actor = learners.actors[name]
             for agent, out in learners.act(params, name, obs, x0, warm).items():
                 actions[agent] = jnp.clip(distributions.sample(out, None, True), -1.0, 1.0)
-                new_warm[agent] = out.warm
+                new_warm[agent] = actor.record(out.warm, actions[agent])
         return actions, new_warm
 
     def init_memory(n: int):

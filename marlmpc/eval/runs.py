@@ -96,5 +96,8 @@ def eval_env(config: TrainConfig, n_worlds: int, level: int, randomize: bool = F
     randomization on or off, further config overrides in ``extra``."""
     from marlmpc.envs import make
 
-    kwargs = {**config.env_kwargs, "n_worlds": n_worlds, "level": level, "randomize": randomize}
+    # Evaluation picks its own world (nominal, or the transfer trials' wrapper), not the
+    # perturbed one a robust run trained in.
+    env_kwargs = {k: v for k, v in config.env_kwargs.items() if k != "transfer"}
+    kwargs = {**env_kwargs, "n_worlds": n_worlds, "level": level, "randomize": randomize}
     return make(config.env, **{**kwargs, **extra})

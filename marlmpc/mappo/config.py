@@ -88,6 +88,10 @@ class ActorConfig:
     """Mass of the quadrotor MPC model in kg (the nominal mass; never randomized)."""
     mpc_iterations: int | None = None
     """Interior-point iterations of the MPC solver (None: the solver's default)."""
+    mpc_delay_steps: int = 0
+    """MPC actors only: compensate a command latency of this many control steps by starting
+    the MPC from the observed state propagated through the commands already sent
+    (``marlmpc.policies.mpc_actor``; 0, the published setting: no compensation)."""
     mpc_cost: Annotated[dict[str, dict[str, Any]] | None, tyro.conf.Suppress] = None
     """Changes to the MPC actors' published cost parameterization, set in a preset (YAML),
     not on the command line (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``):
@@ -137,6 +141,10 @@ class TrainConfig:
     stop_world_steps: int | None = None
     """Stop (and checkpoint) at this many world-steps, if set; unlike a smaller
     ``total_world_steps`` it leaves the learning-rate schedule as it is."""
+    init_from: str | None = None
+    """Start a new run from the trained parameters of this run directory or shipped policy
+    (actors, critics, input and value statistics); optimizer, worlds and curriculum start
+    fresh at ``level``. Fine-tuning in another world (e.g. the robust landing presets)."""
     seed: int = 0
     """Seed of every random draw of the run."""
     checkpoint_every: int = 10

@@ -39,6 +39,8 @@ def group_name(agents: tuple[str, ...]) -> str:
 
 def make_actor(config: ActorConfig, spec: AgentSpec):
     """The actor of one agent (MLPActor or MPCActor) built from its AgentSpec."""
+    if config.kind == "mlp" and config.mpc_delay_steps:
+        raise ValueError("actor.mpc_delay_steps is a setting of MPC actors; an MLP has no model")
     if config.kind == "mpc" and config.mlp_mean != "linear":
         raise ValueError("actor.mlp_mean is a setting of MLP actors; the MPC bounds its own")
     log_std = spec.log_std_init if config.log_std_init is None else config.log_std_init
@@ -75,6 +77,7 @@ def make_actor(config: ActorConfig, spec: AgentSpec):
             drone_mass=config.drone_mass,
             iterations=config.mpc_iterations,
             cost_overrides=config.mpc_cost,
+            delay_steps=config.mpc_delay_steps,
         )
     raise ValueError(f"actor.kind must be 'mlp' or 'mpc', got {config.kind!r}")
 

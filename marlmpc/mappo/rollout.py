@@ -96,8 +96,10 @@ def rollout(
             out = outs[agent]
             actions[agent] = distributions.sample(out, ka, deterministic)
             logps[agent] = distributions.log_prob(out, actions[agent])
-            warms[agent], conv[agent] = out.warm, out.converged
+            conv[agent] = out.converged
         env_actions = {a: jnp.clip(u, -1.0, 1.0) for a, u in actions.items()}
+        for name, _, agent in learners.members():
+            warms[agent] = learners.actors[name].record(outs[agent].warm, env_actions[agent])
         obs, env_state, rewards, _, infos = env.step(k_env, c.env_state, env_actions)
         done = infos["episode_done"]
         final_values = values_of(learners, params, value_scale, infos["final_global_state"])

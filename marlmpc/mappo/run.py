@@ -27,6 +27,7 @@ from typing import Any
 import jax
 import yaml
 
+from marlmpc.envs.base import with_worlds
 from marlmpc.hostcpu import Placement
 from marlmpc.mappo import checkpoint
 from marlmpc.mappo.config import TrainConfig, override, to_dict
@@ -213,6 +214,34 @@ def _goal_reached(config: TrainConfig, state: TrainState) -> str | None:
     return None
 
 
+def start_from(state: TrainState, source: Path, env: Any = None) -> TrainState:
+    """``state`` with the parameters and value statistics of the run in ``source``.
+
+    ``env``: an environment of the source run's kind when its config names none in the
+    registry (the tests' toy env); None builds the source run's own.
+
+    Raises:
+        FileNotFoundError: ``source`` is not a run directory.
+        checkpoint.CheckpointError: it has no usable checkpoint.
+        ValueError: its actors or critics have other shapes than this run's.
+    """
+    source = Path(source)
+    src_config = load_run_config(source)
+    saved = checkpoint.read(source)
+    src_env = make_env(src_config) if env is None else with_worlds(env, src_config.ppo.n_worlds)
+    template = MAPPO(src_env, src_config).template()
+    src = checkpoint.restore(saved, template)
+    shapes = lambda t: jax.tree.map(lambda x: (x.shape, x.dtype), t)  # noqa: E731
+    for part in ("params", "value_stats"):
+        mine, theirs = getattr(state, part), getattr(src, part)
+        if jax.tree.structure(mine) != jax.tree.structure(theirs) or shapes(mine) != shapes(theirs):
+            raise ValueError(
+                f"init_from {source}: its {part} do not fit this run's (another env, actor"
+                " or network size)"
+            )
+    return state.replace(params=src.params, value_stats=src.value_stats)
+
+
 def _save(run_dir: Path, algo: MAPPO, state: TrainState) -> None:
     it = int(state.iteration)
     meta = {
@@ -270,6 +299,8 @@ def run_training(
     saved_iteration = None  # iteration held by checkpoint.npz, so none is written twice
     if saved is None:
         state = algo.init(jax.random.key(config.seed))
+        if config.init_from is not None:
+            state = algo.place(start_from(state, Path(config.init_from), env))
     else:
         state = algo.place(checkpoint.restore(saved, algo.template()))
         if saved.path.name == checkpoint.CHECKPOINT:

@@ -1,8 +1,9 @@
 """The MLP actor (MA-AC-MLP; Gaussian, or categorical for discrete actions) and the
 centralized critic.
 
-Every actor maps ``(params, obs, mpc_x0, warm)`` to an :class:`ActorOutput`; the MLP actor
-ignores ``mpc_x0`` and ``warm``, so MAPPO treats both actor types alike.
+Every actor maps ``(params, obs, mpc_x0, warm)`` to an :class:`ActorOutput` and takes the
+action actually sent back with ``record(warm, action)``; the MLP actor ignores ``mpc_x0`` and
+``warm``, so MAPPO treats both actor types alike.
 """
 
 from __future__ import annotations
@@ -76,6 +77,11 @@ class MLPActor:
         """Warm-start data for ``batch`` fresh episodes: the MLP has none."""
         del batch
         return ()
+
+    def record(self, warm, action: jax.Array):
+        """Carried state after sending ``action``: the MLP carries none."""
+        del action
+        return warm
 
     def __call__(self, params: dict, obs: jax.Array, mpc_x0: jax.Array, warm) -> ActorOutput:
         """obs (B, obs_dim) -> ActorOutput; ``mpc_x0`` and ``warm`` are unused."""

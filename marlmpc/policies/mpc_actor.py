@@ -10,6 +10,14 @@ action bounds and is the mean of a Gaussian with a learned state-independent log
 The solver is warm-started from the previous solution of the same world (``warm``); a
 fresh episode starts from the input references, as ``marlmpc.mpc.solve`` does.
 
+Delay compensation (``delay_steps`` k > 0, off in the published presets): when a command
+acts k control steps after the state it was computed from was measured, the MPC must plan
+from the state at the time its command acts. The actor keeps the last k commands it sent
+(``record``, in its carried ``warm``) and starts the MPC from the observed state propagated
+through them, oldest first, by its own RK4 model (as deployed MPCs compensate a known
+input delay). Commands not yet sent in the episode are skipped. With k = 0 the actor is
+exactly the published one.
+
 A solve flagged not converged (``ActorOutput.converged`` false, counted in MAPPO's
 ``mpc_nonconverged`` metrics) still yields a defined, bounded action: the solver's last
 iterate, which stays inside the input box (interior point), normalized and clipped to
@@ -28,6 +36,7 @@ import numpy as np
 from flax import struct
 
 from marlmpc.mpc import OCP, LSCost, SolverSettings, quadrotor_ocp, rover_ocp, solve
+from marlmpc.mpc.condense import rk4_step
 from marlmpc.policies.actors import ActorOutput
 from marlmpc.policies.mpc_cost import (
     DEFAULT_COSTS,
@@ -82,6 +91,8 @@ class MPCActor:
         settings: MPC solver settings.
         out_gain: scale of the output layer's initial weights (0 when the layout sets a
             prior, so that the untrained actor is exactly that prior).
+        delay_steps: k, control steps between a measurement and the action of the command
+            computed from it (0: no delay compensation).
     """
 
     obs_dim: int
@@ -93,6 +104,11 @@ class MPCActor:
     log_std_init: tuple[float, ...] = (-0.5,)
     settings: SolverSettings = SolverSettings()
     out_gain: float = DEFAULT_OUT_GAIN
+    delay_steps: int = 0
+
+    def __post_init__(self):
+        if self.delay_steps < 0:
+            raise ValueError(f"delay_steps must be >= 0, got {self.delay_steps}")
 
     @property
     def act_dim(self) -> int:
@@ -113,9 +129,40 @@ class MPCActor:
         return {"net": net, "log_std": log_std}
 
     def cold_start(self, batch: int) -> dict:
-        """Warm start of fresh episodes: no previous solution (``ok`` false)."""
+        """Carried state of fresh episodes: no previous solution (``ok`` false); with delay
+        compensation also the last k commands sent ``sent`` (batch, k, nu), physical units,
+        oldest first, of which the newest ``n_sent`` (batch,) are this episode's."""
         n, nu = self.ocp.horizon, self.ocp.nu
-        return {"u": jnp.zeros((batch, n, nu), jnp.float32), "ok": jnp.zeros((batch,), bool)}
+        warm = {"u": jnp.zeros((batch, n, nu), jnp.float32), "ok": jnp.zeros((batch,), bool)}
+        if self.delay_steps:
+            warm["sent"] = jnp.zeros((batch, self.delay_steps, nu), jnp.float32)
+            warm["n_sent"] = jnp.zeros((batch,), jnp.int32)
+        return warm
+
+    def record(self, warm: dict, action: jax.Array) -> dict:
+        """``warm`` after the command of normalized ``action`` (B, act_dim) was sent (the
+        env's clip to [-1, 1] and its linear map onto the action box)."""
+        if not self.delay_steps:
+            return warm
+        lo = jnp.asarray(self.action_low, jnp.float32)
+        hi = jnp.asarray(self.action_high, jnp.float32)
+        u = lo + 0.5 * (jnp.clip(action, -1.0, 1.0).astype(jnp.float32) + 1.0) * (hi - lo)
+        sent = jnp.concatenate([warm["sent"][:, 1:], u[:, None, :]], axis=1)
+        n_sent = jnp.minimum(warm["n_sent"] + 1, self.delay_steps)
+        return {**warm, "sent": sent, "n_sent": n_sent}
+
+    def predicted_state(self, mpc_x0: jax.Array, warm: dict) -> jax.Array:
+        """(B, nx) state when the next command acts: ``mpc_x0`` (B, nx) propagated through
+        the commands already sent (``mpc_x0`` itself when ``delay_steps`` is 0)."""
+        if not self.delay_steps:
+            return mpc_x0
+        k = self.delay_steps
+        step = jax.vmap(lambda x, u: rk4_step(self.ocp, x, u))
+        x = mpc_x0
+        for j in range(k):
+            u = warm["sent"][:, j, :].astype(x.dtype)
+            x = jnp.where((j >= k - warm["n_sent"])[:, None], step(x, u), x)
+        return x
 
     def cost(self, raw: jax.Array, x0: jax.Array) -> LSCost:
         """Cost parameters from the network's raw outputs (B, n_params) at MPC states (B, nx)."""
@@ -154,7 +201,7 @@ class MPCActor:
     ) -> tuple[jax.Array, dict, jax.Array]:
         """(mean (B, act_dim), next warm start, converged (B,)) of raw outputs (B, n_params)
         at MPC states (B, nx): solve the MPC and normalize its first control."""
-        x0 = mpc_x0.astype(raw.dtype)
+        x0 = self.predicted_state(mpc_x0.astype(raw.dtype), warm)
         cost = self.cost(raw, x0)
         nx = self.ocp.nx
         u_ref = jnp.clip(cost.yref[..., nx:], self.ocp.u_lower, self.ocp.u_upper)
@@ -163,7 +210,7 @@ class MPCActor:
         lo = jnp.asarray(self.action_low, x0.dtype)
         hi = jnp.asarray(self.action_high, x0.dtype)
         mean = jnp.clip(2.0 * (sol.u[:, 0, :] - lo) / (hi - lo) - 1.0, -1.0, 1.0)
-        warm_next = {"u": jax.lax.stop_gradient(sol.u), "ok": jnp.ones_like(warm["ok"])}
+        warm_next = {**warm, "u": jax.lax.stop_gradient(sol.u), "ok": jnp.ones_like(warm["ok"])}
         return mean, warm_next, sol.converged
 
     def __call__(self, params: dict, obs: jax.Array, mpc_x0: jax.Array, warm: dict) -> ActorOutput:
@@ -215,6 +262,7 @@ def make_mpc_actor(
     drone_mass: float = 0.0406,
     iterations: int | None = None,
     cost_overrides: dict[str, dict[str, Any]] | None = None,
+    delay_steps: int = 0,
 ) -> MPCActor:
     """MPC actor with the named published cost parameterization and the agent's action box.
 
@@ -226,6 +274,7 @@ def make_mpc_actor(
         cost_overrides: {group: {field: value}} changes of ``CostGroup`` fields (see
             ``marlmpc.policies.mpc_cost.with_overrides``); groups the model lacks are
             skipped.
+        delay_steps: latency k in control steps to compensate (``MPCActor.delay_steps``).
     """
     if cost not in DEFAULT_COSTS:
         raise ValueError(f"no MPC cost {cost!r}; known: {', '.join(DEFAULT_COSTS)}")
@@ -256,4 +305,5 @@ def make_mpc_actor(
         log_std_init=log_std,
         settings=settings,
         out_gain=0.0 if layout.init_sigmoid is not None else DEFAULT_OUT_GAIN,
+        delay_steps=int(delay_steps),
     )

@@ -9,6 +9,8 @@ import pytest
 
 from marlmpc.envs import drone_world as dw
 from marlmpc.envs import make
+from marlmpc.envs.base import with_worlds
+from marlmpc.envs.landing.estimator import EstimatorConfig, attitude_gain, position_gain
 from marlmpc.envs.landing.transfer import NONE, TransferConfig, TransferLanding
 
 N = 16
@@ -83,7 +85,7 @@ def test_latency_delays_every_command_by_one_control_step(env):
 
 
 def test_episode_draws_lie_in_their_ranges_and_are_redrawn_at_reset(env):
-    t = TransferConfig()
+    t = TransferConfig(estimator=None)  # the raw measurements
     wrapped, reset, step = _jitted(env, t)
     obs, s = reset(jax.random.key(1))
     base = np.asarray(dw.mass(_jitted(env)[1](_k(jax.random.key(1)))[1].sim))
@@ -125,3 +127,86 @@ def test_thrust_and_wheel_errors_change_the_motion(env):
     assert np.abs(z["both"] - z["none"]).max() > 1e-4
     assert np.abs(xy["both"] - xy["none"]).max() > 1e-4
     assert np.all(np.asarray(states["both"].thrust_gain) != 1.0)
+
+
+def test_drawn_latency_delays_each_world_by_its_own_steps(env):
+    """latency 0..2 per episode: the command each world's drone receives is the one sent
+    ``latency`` steps before (the hover command before the first)."""
+    t = dataclasses.replace(NONE, latency_steps=2, latency_min_steps=0)
+    _, reset, step = _jitted(env, t)
+    _, s = reset(jax.random.key(3))
+    lat = np.asarray(s.latency)
+    assert set(lat) <= {0, 1, 2} and len(set(lat)) > 1
+    hover = np.asarray(s.inner.drone_cmd)
+    sent = []
+    for i in range(6):  # well inside the 25-step episodes
+        act = _actions(env, jax.random.key(60 + i))
+        sent.append(np.asarray(env.drone_command(act["drone"])))
+        _, s, *_ = step(jax.random.key(i), s, act)
+        for w in range(N):
+            want = sent[i - lat[w]][w] if i >= lat[w] else hover[w]
+            np.testing.assert_allclose(np.asarray(s.inner.drone_cmd[w]), want, rtol=1e-6)
+
+
+def test_estimator_filters_the_motion_capture_noise(env):
+    """Estimate against truth and against the raw measurement, on the same noise draws."""
+    t = TransferConfig(mass_error=0.0, thrust_error=0.0, latency_steps=0, wheel_speed_error=0.0)
+    wrapped, reset, step = _jitted(env, t)
+    _, s = reset(jax.random.key(4))
+    errs = {"pos": [], "raw_pos": [], "vel": [], "att": [], "raw_att": []}
+    for i in range(20):
+        act = _actions(env, jax.random.key(80 + i))
+        act["drone"] = 0.3 * act["drone"]
+        _, s, *_ = step(jax.random.key(i), s, act)
+        if i < 5:  # the filter settles
+            continue
+        true, seen, raw = env.frame(s.inner), wrapped.observed_frame(s), wrapped.measured_frame(s)
+        errs["pos"].append(seen.drone_pos - true.drone_pos)
+        errs["raw_pos"].append(raw.drone_pos - true.drone_pos)
+        errs["vel"].append(seen.drone_vel - true.drone_vel)
+        errs["att"].append(seen.drone_rpy - true.drone_rpy)
+        errs["raw_att"].append(raw.drone_rpy - true.drone_rpy)
+    rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errs.items()}
+    assert rms["pos"] < rms["raw_pos"]
+    assert rms["att"] < 0.5 * rms["raw_att"]
+    assert rms["vel"] < 0.5 * t.velocity_noise  # better than the raw differentiated mocap
+    # the MPC starts from the same estimate
+    pad = jnp.concatenate([seen.rover_pos, jnp.full((N, 1), env.cfg.pad_height)], -1)
+    np.testing.assert_allclose(
+        wrapped.mpc_state(s)["drone"][:, :3], seen.drone_pos - pad, atol=1e-5
+    )
+
+
+def test_estimator_gains_and_settings():
+    k = position_gain(EstimatorConfig())
+    assert np.all(k > 0) and k[0] < 1
+    # a noisier accelerometer: the filter trusts the position measurement more
+    assert position_gain(EstimatorConfig(accel_noise=0.5))[0] > k[0]
+    assert (
+        0
+        < attitude_gain(EstimatorConfig())
+        < attitude_gain(EstimatorConfig(attitude_drift=0.01))
+        < 1
+    )
+    with pytest.raises(ValueError, match="accel_noise"):
+        EstimatorConfig(accel_noise=0.0)
+    with pytest.raises(ValueError, match="latency_min_steps"):
+        TransferConfig(latency_steps=1, latency_min_steps=2)
+
+
+def test_training_in_the_perturbed_world_through_make(env):
+    robust = make(
+        "rover_landing",
+        n_worlds=4,
+        level=4,
+        transfer={"latency_steps": 2, "latency_min_steps": 0, "estimator": {"accel_noise": 0.1}},
+    )
+    assert isinstance(robust, TransferLanding)
+    assert robust.transfer.estimator == EstimatorConfig(accel_noise=0.1)
+    half = with_worlds(robust, 2)
+    assert isinstance(half, TransferLanding) and half.n_worlds == 2
+    assert half.transfer == robust.transfer
+    with pytest.raises(KeyError, match="latency_step'"):
+        make("rover_landing", n_worlds=2, transfer={"latency_step": 1})
+    with pytest.raises(KeyError, match="estimator"):
+        make("rover_landing", n_worlds=2, transfer={"estimator": {"gain": 1.0}})

@@ -32,7 +32,7 @@ from flax import struct
 from marlmpc.dynamics import rover as rover_model
 from marlmpc.dynamics.mecanum import inverse_kinematics
 from marlmpc.envs import drone_world as dw
-from marlmpc.envs.base import AgentSpec, SpecDims, register
+from marlmpc.envs.base import AgentSpec, SpecDims
 from marlmpc.envs.curriculum import level_params, table_size
 from marlmpc.envs.landing.config import LEVELS, LandingConfig, LandingLevels
 from marlmpc.envs.landing.events import landing_events
@@ -87,9 +87,9 @@ ROVER_LOG_STD = (-0.6, -0.6, -0.6)
 """Published initial log-std of the rover's [vx, vy, omega] actions."""
 
 
-@register("rover_landing")
 class LandingEnv(SpecDims):
-    """The landing environment; keyword arguments are :class:`LandingConfig` fields."""
+    """The landing environment; keyword arguments are :class:`LandingConfig` fields
+    (registered as ``rover_landing`` by :mod:`marlmpc.envs.landing.transfer`)."""
 
     agents: tuple[str, ...] = AGENTS
     policy_groups: tuple[tuple[str, ...], ...] = (("drone",), ("rover",))

@@ -21,6 +21,9 @@ import tyro.conf
 
 from marlmpc import __version__
 
+# Shipped policies, addressable by name where a run directory is expected (``export``).
+_PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
+
 _DESCRIPTION = (
     "marlmpc: multi-agent reinforcement learning with differentiable MPC actors (MA-AC-MPC) in JAX."
 )
@@ -46,6 +49,7 @@ def _commands() -> dict[str, Callable[..., object]]:
         "bench": bench,
         "render": render,
         "report": report,
+        "export": export,
     }
 
 
@@ -196,6 +200,34 @@ def trajectories(
     from marlmpc.viz.tasks import run_trajectories
 
     print(f"wrote {_task(run_trajectories, run, trials, level, seed, out)}")
+
+
+def export(
+    run: tyro.conf.Positional[Path],
+    out: Path,
+    force: bool = False,
+    platforms: tuple[Literal["cpu", "cuda"], ...] = ("cpu",),
+) -> None:
+    """Export a run's deterministic policies for deployment: one serialized jax.export
+    program per policy (batch 1, normalization and MPC inside) and model_card.json, loadable
+    with marlmpc.deploy.runtime (JAX only).
+
+    Args:
+        run: run directory, or the name of a shipped policy (pretrained/<name>).
+        out: artifact directory to write (must not exist, or be empty, without --force).
+        force: overwrite ``out``.
+        platforms: platforms the programs are compiled for.
+    """
+    from marlmpc.deploy.export import export_run
+
+    path = run if run.exists() else _PRETRAINED / run
+    if not path.exists():
+        sys.exit(f"marlmpc: {run} is neither a run directory nor a shipped policy in {_PRETRAINED}")
+    try:
+        written = _task(export_run, path, out, force, tuple(platforms))
+    except FileExistsError as e:
+        sys.exit(f"marlmpc: {e}")
+    print(f"wrote {written}")
 
 
 def bench(

@@ -38,7 +38,9 @@ from marlmpc.envs.landing.config import LEVELS, LandingConfig, LandingLevels
 from marlmpc.envs.landing.events import landing_events
 from marlmpc.envs.landing.observations import (
     DRONE_OBS_DIM,
+    DRONE_OBS_LAYOUT,
     ROVER_OBS_DIM,
+    ROVER_OBS_LAYOUT,
     STATE_DIM,
     LandingFrame,
     drone_observation,
@@ -238,6 +240,11 @@ class LandingEnv(SpecDims):
         rewards = {"drone": r_drone, "rover": r_rover}
         dones = {"drone": done, "rover": done, "__all__": done}
         return self._obs(self.frame(nxt)), nxt, rewards, dones, infos
+
+    def observation_layout(self, agent: str) -> dict[str, list[int]]:
+        """{block name with units: [start, stop)} of ``agent``'s observation vector."""
+        table = {"drone": DRONE_OBS_LAYOUT, "rover": ROVER_OBS_LAYOUT}[agent]
+        return {name: [sl.start, sl.stop] for name, sl in table.items()}
 
     def global_state(self, state: LandingState) -> Array:
         """(n_worlds, 24) critic input (slices in :mod:`landing_obs`)."""

@@ -30,6 +30,25 @@ Array = jax.Array
 DRONE_OBS_DIM = 29
 ROVER_OBS_DIM = 15
 STATE_DIM = 24
+DRONE_OBS_LAYOUT: dict[str, slice] = {
+    "drone_pos [m]": slice(0, 3),
+    "drone_vel_world [m/s]": slice(3, 6),
+    "drone_rot_body_to_world_row_major": slice(6, 15),
+    "drone_body_rates [rad/s]": slice(15, 18),
+    "rover_motion z_r [x, y (m), v_world (2, m/s), sin, cos heading, speed, vy_body (m/s)]": (
+        slice(18, 26)
+    ),
+    "drone_minus_pad_xy0 [m]": slice(26, 29),
+}
+ROVER_OBS_LAYOUT: dict[str, slice] = {
+    "rover_state x_r [x, y (m), cos, sin heading, vx, vy body (m/s), yaw rate (rad/s)]": (
+        slice(0, 7)
+    ),
+    "drone_minus_pad_xy0 [m]": slice(7, 10),
+    "drone_vel_world [m/s]": slice(10, 13),
+    "drone_speed [m/s]": slice(13, 14),
+    "drone_pad_distance [m]": slice(14, 15),
+}
 
 
 @struct.dataclass

@@ -273,6 +273,13 @@ class PursuitEvasionEnv(SpecDims):
             obs[agent] = jnp.concatenate([own, agent_id, others], -1)
         return obs
 
+    def observation_layout(self, agent: str) -> dict[str, list[int]]:
+        """{block name: [start, stop)} of an evader's observation (``OBS_LAYOUT``; SI units:
+        m, m/s, rad/s; each drone block is position, velocity, alive)."""
+        if agent not in AGENTS:
+            raise KeyError(f"no agent {agent!r}; agents: {AGENTS}")
+        return {name: [sl.start, sl.stop] for name, sl in OBS_LAYOUT.items()}
+
     def global_state(self, state: PursuitEvasionState) -> Array:
         """(N, 80) critic input laid out as ``STATE_LAYOUT``."""
         sim, n = state.sim, self.n_worlds

@@ -99,7 +99,7 @@ def main() -> None:
                 base, cold = baseline_call(run, group)
                 t_base = timed(base, inputs[agent], cold, args.calls)
                 t_exp = timed(
-                    lambda o, x, m, a=agent: policy.act(a, o, x, m),
+                    lambda o, x, m, a=agent, p=policy: p.act(a, o, x, m),
                     inputs[agent],
                     policy.initial_memory(agent),
                     args.calls,

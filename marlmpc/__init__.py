@@ -1,12 +1,24 @@
 """marlmpc: multi-agent actor-critic model predictive control (MA-AC-MPC) in JAX.
 
 Subpackages, data flowing one way:
-``dynamics`` -> ``mpc`` -> ``policies`` -> ``envs`` -> ``mappo`` -> ``eval`` / ``viz`` / ``cli``.
+``dynamics`` -> ``mpc`` -> ``policies`` -> ``envs`` -> ``mappo`` -> ``eval`` / ``viz`` /
+``deploy`` -> ``cli``; ``api`` is the library's front door (``make``, ``load_policy``,
+``evaluate``, ``train``, here as ``marlmpc.<name>``).
 
 Importing ``marlmpc`` is cheap: JAX, crazyflow and the rest load only when a subpackage
-that needs them is imported.
+that needs them is imported or a front-door function is called.
 """
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+_API = ("make", "load_policy", "evaluate", "train", "Policy")
+
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str):
+    if name in _API:
+        from marlmpc import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'marlmpc' has no attribute {name!r}")

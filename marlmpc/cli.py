@@ -187,6 +187,7 @@ def trajectories(
     level: int | None = None,
     seed: int = 0,
     out: Path | None = None,
+    transfer: bool = False,
 ) -> None:
     """3D trajectory figure of evaluation episodes (paper Figures 5 and 9).
 
@@ -195,11 +196,12 @@ def trajectories(
         trials: episodes drawn (landing); pursuit-evasion draws the first.
         level: curriculum level (default: the checkpoint's).
         seed: seed of the spawns.
-        out: PNG path (default RUN/eval/trajectories_<env>.png).
+        out: PNG path (default RUN/eval/trajectories_<env>[_transfer].png).
+        transfer: landing only: fly the trials in the transfer world (as ``eval --transfer``).
     """
     from marlmpc.viz.tasks import run_trajectories
 
-    print(f"wrote {_task(run_trajectories, run, trials, level, seed, out)}")
+    print(f"wrote {_task(run_trajectories, run, trials, level, seed, out, transfer)}")
 
 
 def export(

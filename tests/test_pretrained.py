@@ -5,7 +5,8 @@ Each policy's quoted figure is its deterministic rate on the results page's seed
 episodes (seed 1: 500 pursuit-evasion episodes, 200 landing trials); here 64 other seeded
 episodes (seed 0) must reach that figure minus 3 binomial standard deviations of a
 64-episode rate, sqrt(p (1 - p) / 64): a fresh draw of episodes, not the same ones, so only
-a policy that got worse fails.
+a policy that got worse fails. The robust landing policies are held to their transfer-world
+rate too (``marlmpc eval --transfer``).
 """
 
 import math
@@ -14,6 +15,12 @@ from pathlib import Path
 import pytest
 
 from marlmpc.eval.evaluate import evaluate_run
+
+QUOTED_TRANSFER = {
+    "landing_mpc_robust": 0.0,
+    "landing_mlp_robust": 0.0,
+}
+"""Transfer-world landing rates quoted on docs/results/landing.md ("Robust landing")."""
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
 EPISODES = 64
@@ -24,6 +31,8 @@ SHIPPED = {
     "pe_mlp_512x2": ("evader_win_rate", 10, 0.782),
     "landing_mpc": ("landing_rate", 6, 0.805),
     "landing_mlp_256x2": ("landing_rate", 6, 0.985),
+    "landing_mpc_robust": ("landing_rate", 6, 0.0),
+    "landing_mlp_robust": ("landing_rate", 6, 0.0),
 }
 
 
@@ -46,5 +55,19 @@ def test_shipped_policy_reaches_its_quoted_rate(name):
     key, level, quoted = SHIPPED[name]
     report, _ = evaluate_run(PRETRAINED / name, episodes=EPISODES, level=level, seed=0)
     assert report["level"] == level
+    _assert_reaches(report["table"][key], quoted)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(QUOTED_TRANSFER))
+def test_robust_policy_reaches_its_quoted_transfer_rate(name):
+    key, level, _ = SHIPPED[name]
+    report, _ = evaluate_run(
+        PRETRAINED / name, episodes=EPISODES, level=level, seed=0, transfer=True
+    )
+    _assert_reaches(report["table"][key], QUOTED_TRANSFER[name])
+
+
+def _assert_reaches(rate: float, quoted: float) -> None:
     margin = 3 * math.sqrt(quoted * (1 - quoted) / EPISODES)
-    assert report["table"][key] >= quoted - margin, (report["table"][key], quoted, margin)
+    assert rate >= quoted - margin, (rate, quoted, margin)

@@ -156,14 +156,20 @@ def run_plots(run_dirs: list[Path], out_dir: Path | None = None) -> list[Path]:
 
 
 def run_trajectories(
-    run_dir: Path, trials: int, level: int | None, seed: int, out: Path | None = None
+    run_dir: Path,
+    trials: int,
+    level: int | None,
+    seed: int,
+    out: Path | None = None,
+    transfer: bool = False,
 ) -> Path:
-    """Figure 5 (pursuit-evasion, first trial) or Figure 9 (landing, ``trials`` trials)."""
+    """Figure 5 (pursuit-evasion, first trial) or Figure 9 (landing, ``trials`` trials;
+    ``transfer``: in the transfer trials' perturbed world)."""
     from marlmpc.eval.evaluate import evaluate_run
     from marlmpc.viz.figures import save
     from marlmpc.viz.trajectories import landing_figure, pursuit_figure
 
-    report, res = evaluate_run(Path(run_dir), trials, level, seed, trace=True)
+    report, res = evaluate_run(Path(run_dir), trials, level, seed, trace=True, transfer=transfer)
     if report["env"] == "pursuit_evasion":
         fig = pursuit_figure(res.trace, res.in_episode, 0)
         name = "trajectories_pursuit.png"
@@ -173,9 +179,9 @@ def run_trajectories(
             res.in_episode,
             res.finals["landed"],
             trials,
-            f"{Path(run_dir).name}, level {report['level']}",
+            f"{Path(run_dir).name}, level {report['level']}" + (", transfer" if transfer else ""),
         )
-        name = "trajectories_landing.png"
+        name = "trajectories_landing_transfer.png" if transfer else "trajectories_landing.png"
     return save(fig, Path(out) if out else eval_dir(run_dir) / name)
 
 

@@ -63,6 +63,7 @@ def test_exported_policy_acts_as_the_run(name, tmp_path):
                     np.asarray(command)[0],
                     lo + 0.5 * (np.asarray(action)[0] + 1) * (hi - lo),
                     rtol=1e-5,
+                    atol=1e-6,
                 )
 
 

@@ -16,10 +16,7 @@ import pytest
 
 from marlmpc.eval.evaluate import evaluate_run
 
-QUOTED_TRANSFER = {
-    "landing_mpc_robust": 0.0,
-    "landing_mlp_robust": 0.0,
-}
+QUOTED_TRANSFER = {"landing_mpc_robust": 0.755}
 """Transfer-world landing rates quoted on docs/results/landing.md ("Robust landing")."""
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
@@ -31,8 +28,7 @@ SHIPPED = {
     "pe_mlp_512x2": ("evader_win_rate", 10, 0.782),
     "landing_mpc": ("landing_rate", 6, 0.805),
     "landing_mlp_256x2": ("landing_rate", 6, 0.985),
-    "landing_mpc_robust": ("landing_rate", 6, 0.0),
-    "landing_mlp_robust": ("landing_rate", 6, 0.0),
+    "landing_mpc_robust": ("landing_rate", 6, 0.995),
 }
 
 

@@ -64,15 +64,16 @@ def timed(call, inputs, memory, calls: int) -> np.ndarray:
 
 
 def baseline_call(run, group: str):
-    """The run's own batch-1 deterministic actor through the training code, jitted."""
-    learners, params = run.learners, run.params
-    actor = learners.actors[group]
-    agent = learners.groups[learners.names.index(group)][0]
+    """The run's own batch-1 deterministic actor (training code: normalization statistics,
+    actor call, ``record``), jitted."""
+    actor, params = run.learners.actors[group], run.params[group]
 
     @jax.jit
     def call(obs, x0, memory):
-        out = learners.act(params, group, {agent: obs[None]}, {agent: x0[None]}, {agent: memory})
-        out = out[agent]
+        x = obs[None]
+        if "obs_norm" in params:
+            x = params["obs_norm"].standardize(x)
+        out = actor(params["actor"], x, x0[None], memory)
         action = jnp.clip(distributions.sample(out, None, True), -1.0, 1.0)
         return action, actor.record(out.warm, action)
 

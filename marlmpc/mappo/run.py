@@ -226,6 +226,10 @@ def start_from(state: TrainState, source: Path, env: Any = None) -> TrainState:
         ValueError: its actors or critics have other shapes than this run's.
     """
     source = Path(source)
+    # A preset's relative path (``pretrained/<name>``) also works outside the checkout.
+    packaged = Path(__file__).resolve().parents[2] / source
+    if not source.exists() and not source.is_absolute() and packaged.exists():
+        source = packaged
     src_config = load_run_config(source)
     saved = checkpoint.read(source)
     src_env = make_env(src_config) if env is None else with_worlds(env, src_config.ppo.n_worlds)

@@ -57,7 +57,10 @@ def test_errors_name_the_problem():
 
 def test_evaluate_reports_the_table():
     report = marlmpc.evaluate("landing_mlp_256x2", episodes=4, level=1, seed=0)
-    assert report["episodes"] == 4 and 0.0 <= report["table"]["landing_rate"] <= 1.0
+    t = report["table"]
+    assert report["episodes"] == 4 and report["level"] == 1
+    assert t["landed"] + t["crashed"] + t["timeout"] + t["out_of_bounds"] == 4
+    assert t["landing_rate"] >= 0.5  # the level-6 MLP lands level 1's trials
 
 
 @pytest.mark.slow

@@ -48,14 +48,12 @@ COMMAND_NAMES = {
 }
 
 
-def policy_function(run: LoadedRun, group: str):
+def policy_function(run: LoadedRun, group: str, spec: Any):
     """``f(obs (1, obs_dim), mpc_x0 (1, nx), memory) -> (action, command, memory)`` of the
-    run's deterministic policy for one agent of ``group`` (parameters as constants)."""
-    learners = run.learners
-    actor = learners.actors[group]
+    run's deterministic policy for one agent of ``group`` (its AgentSpec ``spec``;
+    parameters as constants)."""
+    actor = run.learners.actors[group]
     params = run.params[group]
-    agent = learners.groups[learners.names.index(group)][0]
-    spec = run_env_specs(run)[agent]
     lo = jnp.asarray(spec.action_low, jnp.float32)
     hi = jnp.asarray(spec.action_high, jnp.float32)
     if spec.discrete:
@@ -69,11 +67,6 @@ def policy_function(run: LoadedRun, group: str):
         return action, command, actor.record(out.warm, action)
 
     return f
-
-
-def run_env_specs(run: LoadedRun) -> dict:
-    """The AgentSpecs of the run's environment."""
-    return eval_env(run.config, 1, run.level).specs
 
 
 def _training_hours(run_dir: Path) -> float | None:
@@ -132,9 +125,9 @@ def export_run(
             jax.ShapeDtypeStruct((1, spec.mpc_state_dim), jnp.float32),
             jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype), actor.cold_start(1)),
         )
-        exported = jax.export.export(jax.jit(policy_function(run, name)), platforms=platforms)(
-            *args
-        )
+        exported = jax.export.export(
+            jax.jit(policy_function(run, name, spec)), platforms=platforms
+        )(*args)
         program = f"{name}.jaxexport"
         (out / program).write_bytes(exported.serialize())
         groups[name] = {"program": program, "agents": list(group), "actor": _actor_card(actor)}

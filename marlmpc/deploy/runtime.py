@@ -84,9 +84,8 @@ class DeployedPolicy:
         ``obs`` (obs_dim,) or (1, obs_dim) and ``mpc_x0`` (nx,) or (1, nx) as laid out in the
         model card (``mpc_x0`` is ignored by MLP actors but must have its shape).
         """
-        entry = self.card["agents"][agent] if agent in self.card["agents"] else None
-        if entry is None:
-            raise KeyError(f"no agent {agent!r}; agents: {', '.join(self.agents)}")
+        group = self.group_of(agent)
+        entry = self.card["agents"][agent]
         obs = np.asarray(obs, np.float32).reshape(1, -1)
         x0 = np.asarray(mpc_x0, np.float32).reshape(1, -1)
         if obs.shape[1] != entry["obs_dim"] or x0.shape[1] != entry["mpc_state_dim"]:
@@ -94,7 +93,7 @@ class DeployedPolicy:
                 f"{agent}: obs has {obs.shape[1]} values and mpc_x0 {x0.shape[1]}; the model"
                 f" card says {entry['obs_dim']} and {entry['mpc_state_dim']}"
             )
-        return self._calls[entry["group"]](obs, x0, memory)
+        return self._calls[group](obs, x0, memory)
 
 
 def load(directory: str | Path) -> DeployedPolicy:

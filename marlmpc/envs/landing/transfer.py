@@ -91,7 +91,8 @@ class TransferConfig:
                 f"latency_min_steps must be in 0..latency_steps ({self.latency_steps}), got {low}"
             )
         if isinstance(self.estimator, dict):
-            object.__setattr__(self, "estimator", _estimator_config(self.estimator))
+            estimator = _from_fields(EstimatorConfig, self.estimator, "transfer.estimator")
+            object.__setattr__(self, "estimator", estimator)
 
 
 NONE = TransferConfig(0.0, 0.0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, estimator=None)
@@ -114,12 +115,13 @@ twice its errors and noise, two steps (40 ms) of latency in every episode; the e
 assumes ``TransferConfig()``'s noise."""
 
 
-def _estimator_config(fields: dict) -> EstimatorConfig:
-    known = set(EstimatorConfig.__dataclass_fields__)
+def _from_fields(cls: type, fields: dict, where: str):
+    """``cls(**fields)``; unknown field names raise, naming them and the known ones."""
+    known = set(cls.__dataclass_fields__)
     unknown = sorted(set(fields) - known)
     if unknown:
-        raise KeyError(f"transfer.estimator: unknown fields {unknown}; known: {sorted(known)}")
-    return EstimatorConfig(**fields)
+        raise KeyError(f"{where}: unknown fields {unknown}; known: {sorted(known)}")
+    return cls(**fields)
 
 
 def transfer_config(fields: dict | TransferConfig) -> TransferConfig:
@@ -129,11 +131,7 @@ def transfer_config(fields: dict | TransferConfig) -> TransferConfig:
         return fields
     if not isinstance(fields, dict):
         raise TypeError(f"transfer: expected a mapping of TransferConfig fields, got {fields!r}")
-    known = set(TransferConfig.__dataclass_fields__)
-    unknown = sorted(set(fields) - known)
-    if unknown:
-        raise KeyError(f"transfer: unknown fields {unknown}; known: {sorted(known)}")
-    return TransferConfig(**fields)
+    return _from_fields(TransferConfig, fields, "transfer")
 
 
 @struct.dataclass

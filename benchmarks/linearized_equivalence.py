@@ -9,7 +9,7 @@ policy standard deviations, ``lin_kl``). ``--summary`` prints the comparison tab
 CSVs in a folder.
 
 Tasks: ``landing`` = the quickstart's settings (``landing_mpc_prior`` with
-``marlmpc.mappo.commands.QUICKSTART``, 64 worlds x 64 steps); ``pursuit_evasion`` = the
+``marlmpc.cli.training.QUICKSTART``, 64 worlds x 64 steps); ``pursuit_evasion`` = the
 paper preset ``pursuit_evasion_mpc`` from scratch (128 worlds x 256 steps).
 
     python benchmarks/linearized_equivalence.py landing linearized 0 --iterations 80
@@ -45,7 +45,7 @@ COLUMNS = [
 
 
 def config_for(task: str, mode: str, seed: int):
-    from marlmpc.mappo.commands import QUICKSTART, QUICKSTART_PRESET
+    from marlmpc.cli.training import QUICKSTART, QUICKSTART_PRESET
     from marlmpc.mappo.presets import load_preset
 
     if task == "landing":

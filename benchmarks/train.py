@@ -172,7 +172,7 @@ def main() -> None:
     parser.add_argument("--worlds", type=int, default=128)
     parser.add_argument("--rollout", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=1)
-    parser.add_argument("--envs", nargs="+", default=["rover_landing", "pursuit_evasion"])
+    parser.add_argument("--envs", nargs="+", default=["landing", "pursuit_evasion"])
     parser.add_argument("--json", default=None, help="also write the results here")
     parser.add_argument(
         "--mpc-iterations",

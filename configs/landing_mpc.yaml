@@ -3,7 +3,7 @@
 # world-steps and never goes back, as in the authors' runs.
 # The update uses the MPC's first-order model from the rollout (ppo.mpc_update: linearized;
 # learning as re-solving over 3 seeds on the quickstart settings, docs/results/training_cost.md).
-env: rover_landing
+env: landing
 total_world_steps: 153600000
 actor:
   kind: mpc

@@ -8,7 +8,7 @@
 # reference absolute within 0.5 m of the drone's (x, y), weight 10^2.1.
 # The update uses the MPC's first-order model from the rollout (ppo.mpc_update: linearized;
 # learning as re-solving over 3 seeds at the quickstart's sizes, docs/results/training_cost.md).
-env: rover_landing
+env: landing
 total_world_steps: 153600000
 actor:
   kind: mpc

@@ -4,7 +4,7 @@
 # mass, thrust, wheel-speed and motion-capture errors, the drone's state estimator in front
 # of both actors; the drone's MPC compensates one step of latency (actor.mpc_delay_steps).
 # The critic sees the exact state. docs/results/landing.md, "Robust landing".
-env: rover_landing
+env: landing
 env_kwargs:
   transfer:
     mass_error: 0.15

@@ -6,10 +6,15 @@ Subpackages, data flowing one way:
 ``evaluate``, ``train``, here as ``marlmpc.<name>``).
 
 Importing ``marlmpc`` is cheap: JAX, crazyflow and the rest load only when a subpackage
-that needs them is imported or a front-door function is called.
+that needs them is imported or a front-door function is called. Importing it installs
+``marlmpc.quiet``'s filter of two third-party messages (standard library only).
 """
 
+from marlmpc import quiet as _quiet
+
 __version__ = "0.1.0"
+
+_quiet.install()
 
 _API = ("make", "load_policy", "evaluate", "train", "Policy")
 

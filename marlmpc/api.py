@@ -1,7 +1,7 @@
 """The library's front door: build an env, act with a trained policy, train, evaluate.
 
     import marlmpc
-    env = marlmpc.make("rover_landing", n_worlds=4, level=6)
+    env = marlmpc.make("landing", n_worlds=4, level=6)
     policy = marlmpc.load_policy("landing_mpc")          # a shipped policy, or a run dir
     obs, state = env.reset(jax.random.key(0))
     memory = policy.init_memory(env.n_worlds)
@@ -18,25 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
-"""The shipped policies, addressable by their folder name."""
-
 
 def resolve_policy(path_or_name: str | Path) -> Path:
     """A run directory: ``path_or_name`` itself, or the shipped policy of that name."""
-    path = Path(path_or_name)
-    if path.exists():
-        return path
-    shipped = PRETRAINED / str(path_or_name)
-    if shipped.exists():
-        return shipped
-    names = (
-        sorted(p.name for p in PRETRAINED.iterdir() if p.is_dir()) if PRETRAINED.is_dir() else []
-    )
-    raise FileNotFoundError(
-        f"{path_or_name} is neither a run directory nor a shipped policy; shipped:"
-        f" {', '.join(names) or '(none)'}"
-    )
+    from marlmpc.resources import resolve_run
+
+    return resolve_run(path_or_name)
 
 
 def make(env: str, **overrides: Any):

@@ -10,16 +10,16 @@ rate too (``marlmpc eval --transfer``).
 """
 
 import math
-from pathlib import Path
 
 import pytest
 
 from marlmpc.eval.evaluate import evaluate_run
+from marlmpc.resources import pretrained_dir
 
 QUOTED_TRANSFER = {"landing_mpc_robust": 0.755}
 """Transfer-world landing rates quoted on docs/results/landing.md ("Robust landing")."""
 
-PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
+PRETRAINED = pretrained_dir()
 EPISODES = 64
 
 # name: (env's success key in the outcome table, level, quoted rate)

@@ -1,16 +1,28 @@
 """Multi-agent environments on crazyflow; ``make(name, **overrides)`` builds one.
 
-Importing this package imports every environment module so that each registers itself.
+``base`` holds the env contract (``AgentSpec``, ``MultiAgentEnv``), ``registry`` the tasks
+(``make``, ``register``, ``task``). Importing this package imports each built-in task's
+``task`` module, which registers it.
 """
 
 import importlib
 
-from marlmpc.envs.base import AgentSpec, MultiAgentEnv, make, register, registered
+from marlmpc.envs.base import AgentSpec, MultiAgentEnv
+from marlmpc.envs.registry import Task, TaskOutcomes, make, register, registered, task
 
-# Modules that register an environment; each one appends its own name here.
-_ENV_MODULES: tuple[str, ...] = ("pursuit_evasion.env", "landing.transfer")
+# The built-in tasks' registering modules.
+_TASK_MODULES: tuple[str, ...] = ("pursuit_evasion.task", "landing.task")
 
-for _module in _ENV_MODULES:
+for _module in _TASK_MODULES:
     importlib.import_module(f"marlmpc.envs.{_module}")
 
-__all__ = ["AgentSpec", "MultiAgentEnv", "make", "register", "registered"]
+__all__ = [
+    "AgentSpec",
+    "MultiAgentEnv",
+    "Task",
+    "TaskOutcomes",
+    "make",
+    "register",
+    "registered",
+    "task",
+]

@@ -4,7 +4,10 @@ Every environment is a small object holding only settings fixed when it is built
 of worlds, config); all that changes over time lives in a pytree ``state`` that the pure,
 jittable ``reset`` / ``step`` functions take and return. Agent-keyed dicts follow JaxMARL:
 
-``obs, state = env.reset(key)``
+``obs, state = env.reset(key, level=None)``
+    New episodes in every world at curriculum ``level`` (1-based; None: the config's
+    ``level`` field, 1 by default). Training and evaluation always pass the level here:
+    it is the one door by which a level enters (``set_level`` then changes it).
     ``obs[agent]``: (n_worlds, obs_dim[agent]) float32.
 ``obs, state, rewards, dones, infos = env.step(key, state, actions)``
     ``actions[agent]``: (n_worlds, act_dim[agent]) in [-1, 1] (one-hot for an agent whose
@@ -24,14 +27,14 @@ jittable ``reset`` / ``step`` functions take and return. Agent-keyed dicts follo
 ``env.global_state(state)``: (n_worlds, state_dim), the centralized critic's input.
 ``env.mpc_state(state)``: {agent: (n_worlds, nx)}, the state the agent's MPC model starts
     from (drone: 12-D [p, rpy, v, rpy rates]; rover: 6-D [x, y, theta, vx, vy, omega]).
-``env.set_level(state, k)``: the same state at curriculum level ``k`` (1-based); level
+``env.set_level(state, k)``: the same state at curriculum level ``k`` (1-based), for the
+    episodes that start from then on (the curriculum's changes during training); level
     parameters are data, so this never recompiles.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -48,13 +51,17 @@ class AgentSpec:
         act_dim: length of its action vector (normalized to [-1, 1]).
         action_low: physical value that action -1 maps to, per component (tuple, act_dim).
         action_high: physical value that action +1 maps to (tuple, act_dim).
-        mpc_model: name of the MPC model that fits this agent ("quadrotor" or "rover").
+        mpc_model: name of the MPC model that fits this agent ("quadrotor" or "rover"; with
+            ``custom_mpc``, that model's name).
         mpc_state_dim: length of ``env.mpc_state(state)[agent]``.
         log_std_init: (act_dim,) published initial log-std of the agent's Gaussian policy.
         mpc_cost: name of the agent's published MPC cost parameterization
             (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``); None: ``mpc_model``'s.
         discrete: the agent chooses one of ``act_dim`` actions, received as a one-hot
             (act_dim,) vector (MLP actors only; ``action_low``/``high`` are then 0 / 1).
+        custom_mpc: the agent's own MPC model and cost table, a
+            ``marlmpc.policies.mpc_model.MPCModel``; MPC actors use it instead of the
+            published ``mpc_model`` / ``mpc_cost`` (None: a published model).
     """
 
     obs_dim: int
@@ -66,6 +73,8 @@ class AgentSpec:
     log_std_init: tuple[float, ...] = (-0.5,)
     mpc_cost: str | None = None
     discrete: bool = False
+    # Typed Any so that the env contract imports nothing of the MPC layer.
+    custom_mpc: Any = None
 
 
 class MultiAgentEnv(Protocol):
@@ -86,7 +95,9 @@ class MultiAgentEnv(Protocol):
     @property
     def act_dim(self) -> dict[str, int]: ...
 
-    def reset(self, key: Array) -> tuple[dict[str, Array], PyTree]: ...
+    def reset(
+        self, key: Array, level: int | Array | None = None
+    ) -> tuple[dict[str, Array], PyTree]: ...
 
     def step(
         self, key: Array, state: PyTree, actions: dict[str, Array]
@@ -114,21 +125,6 @@ class SpecDims:
         return {a: s.act_dim for a, s in self.specs.items()}
 
 
-_REGISTRY: dict[str, Callable[..., MultiAgentEnv]] = {}
-
-
-def register(name: str) -> Callable[[Callable[..., MultiAgentEnv]], Callable[..., MultiAgentEnv]]:
-    """Class or factory decorator that makes ``make(name, ...)`` build it."""
-
-    def deco(factory: Callable[..., MultiAgentEnv]) -> Callable[..., MultiAgentEnv]:
-        if name in _REGISTRY:
-            raise ValueError(f"environment {name!r} is registered twice")
-        _REGISTRY[name] = factory
-        return factory
-
-    return deco
-
-
 def with_worlds(env: MultiAgentEnv, n_worlds: int) -> MultiAgentEnv:
     """The same environment (same class and config) with ``n_worlds`` worlds.
 
@@ -148,27 +144,3 @@ def with_worlds(env: MultiAgentEnv, n_worlds: int) -> MultiAgentEnv:
         raise TypeError(f"{type(env).__name__} has no config dataclass `cfg` to resize")
     fields = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg) if f.init}
     return type(env)(**{**fields, "n_worlds": n_worlds})
-
-
-def registered() -> tuple[str, ...]:
-    """Names ``make`` accepts, sorted."""
-    return tuple(sorted(_REGISTRY))
-
-
-def make(name: str, **overrides: Any) -> MultiAgentEnv:
-    """Build a registered environment; ``overrides`` are keyword fields of its config.
-
-    ``"jaxmarl:<name>"`` builds the JaxMARL environment ``<name>`` under this contract
-    (``marlmpc.envs.jaxmarl_bridge``; needs the ``jaxmarl`` extra).
-
-    Raises:
-        KeyError: ``name`` is not registered (the message lists the known names).
-    """
-    if name.startswith("jaxmarl:"):
-        from marlmpc.envs.jaxmarl_bridge import PREFIX, from_jaxmarl
-
-        return from_jaxmarl(name[len(PREFIX) :], **overrides)
-    if name not in _REGISTRY:
-        known = ", ".join(registered())
-        raise KeyError(f"unknown environment {name!r}; known: {known}, or jaxmarl:<name>")
-    return _REGISTRY[name](**overrides)

@@ -127,7 +127,12 @@ class FromJaxMARL(SpecDims):
     def _obs(self, obs: dict) -> dict:
         return {a: obs[a].astype(jnp.float32) for a in self.agents}
 
-    def reset(self, key: jax.Array) -> tuple[dict, BridgeState]:
+    def reset(
+        self, key: jax.Array, level: int | jax.Array | None = None
+    ) -> tuple[dict, BridgeState]:
+        """New episodes in every world; ``level`` is accepted for the contract (a JaxMARL
+        env has one level) and ignored."""
+        del level
         obs, inner = jax.vmap(self.inner.reset)(jax.random.split(key, self.n_worlds))
         obs = self._obs(obs)
         zeros = jnp.zeros((self.n_worlds,), jnp.float32)

@@ -101,6 +101,7 @@ def episode_runner(
     prepare: Callable[[dict, Any, Any], tuple[dict, Any]] | None = None,
     trace: Callable[[Any], Array] | None = None,
     chunk: int = 50,
+    level: int | None = None,
 ) -> Callable[[Any, Array, Any], EpisodeResults]:
     """Compile ``run(params, key, extra) -> EpisodeResults`` for this env and controller.
 
@@ -115,6 +116,11 @@ def episode_runner(
             in which the last world's first episode ended (episodes that end early, e.g. by
             capture, then cost no time); with a trace all ``steps`` run, so the record has a
             fixed length.
+        level: curriculum level the episodes start at (``env.reset``'s; None: the env's
+            configured level).
+
+    ``finals`` always include the env's ``success`` flag (``infos["success"]``) beside the
+    summary's own.
 
     Step keys only drive the env's auto-resets, so first-episode results do not depend on
     ``chunk`` or on tracing: they are fixed by ``key`` (the spawns) alone.
@@ -126,7 +132,7 @@ def episode_runner(
 
     def run(params, key, extra) -> EpisodeResults:
         k_reset, k_run = jax.random.split(key)
-        obs, state = env.reset(k_reset)
+        obs, state = env.reset(k_reset, level)
         if prepare is not None:
             obs, state = prepare(obs, state, extra)
         n = env.n_worlds
@@ -136,7 +142,7 @@ def episode_runner(
             actions, memory = controller.act(params, obs, state, memory)
             pos = trace(state) if trace is not None else None
             obs, state, _, _, infos = env.step(k, state, actions)
-            step_sums, step_finals = summary(env, infos)
+            step_sums, step_finals = _with_success(summary, env, infos)
             live = ~seen
             sums = {name: sums[name] + jnp.where(live, v, 0) for name, v in step_sums.items()}
             new = infos["episode_done"] & live
@@ -145,7 +151,10 @@ def episode_runner(
             return (obs, state, memory, seen | infos["episode_done"], sums, finals), out
 
         sums0, finals0 = jax.eval_shape(
-            lambda p, o, s: summary(env, _step_infos(env, controller, p, o, s)), params, obs, state
+            lambda p, o, s: _with_success(summary, env, _step_infos(env, controller, p, o, s)),
+            params,
+            obs,
+            state,
         )
         zeros = lambda tree: jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), tree)  # noqa: E731
         memory = controller.init_memory(n)
@@ -184,3 +193,8 @@ def _step_infos(env, controller, params, obs, state):
     """``infos`` of one step (traced abstractly, to size the summary's accumulators)."""
     actions, _ = controller.act(params, obs, state, controller.init_memory(env.n_worlds))
     return env.step(jax.random.key(0), state, actions)[4]
+
+
+def _with_success(summary: StepSummary, env: Any, infos: dict) -> tuple[dict, dict]:
+    sums, finals = summary(env, infos)
+    return sums, {**finals, "success": infos["success"]}

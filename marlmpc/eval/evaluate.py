@@ -8,13 +8,10 @@ from pathlib import Path
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from marlmpc.envs import drone_world as dw
-from marlmpc.envs.landing.transfer import TransferConfig, TransferLanding
 from marlmpc.eval.episodes import Controller, EpisodeResults, episode_runner, learned_controller
-from marlmpc.eval.outcomes import NoEvaluation, landing_table, pursuit_table, summary_for
+from marlmpc.eval.outcomes import NoEvaluation, outcomes_for, summary_for
 from marlmpc.eval.runs import LoadedRun, eval_env, load_run
 
 
@@ -25,19 +22,9 @@ def episode_steps(env: Any) -> int:
 
 
 def positions_trace(env_name: str):
-    """``trace(state) -> (W, K, 3)`` world positions to record: pursuit-evasion the four
-    drones (e0, e1, p0, p1); landing the drone and the rover (x, y, 0)."""
-    if env_name == "pursuit_evasion":
-        return lambda state: dw.position(state.sim)
-    if env_name == "rover_landing":
-
-        def landing(state):
-            pos = dw.position(state.sim)[:, 0]
-            pad_z = jnp.full(pos.shape[:1] + (1,), 0.0, pos.dtype)
-            return jnp.stack([pos, jnp.concatenate([state.rover.pos, pad_z], -1)], axis=1)
-
-        return landing
-    raise KeyError(f"no trajectory trace for env {env_name!r}")
+    """``trace(state) -> (W, K, 3)`` world positions of the bodies the task's figures draw
+    (its ``TaskOutcomes.positions``)."""
+    return outcomes_for(env_name).positions
 
 
 def run_episodes(
@@ -47,14 +34,17 @@ def run_episodes(
     params: Any = None,
     seed: int = 0,
     trace: bool = False,
+    level: int | None = None,
 ) -> EpisodeResults:
-    """First episodes of all ``env.n_worlds`` worlds under ``controller``, as numpy arrays."""
+    """First episodes of all ``env.n_worlds`` worlds under ``controller`` at ``level``
+    (None: the env's configured level), as numpy arrays."""
     runner = episode_runner(
         env,
         controller,
         summary_for(env_name),
         episode_steps(env),
         trace=positions_trace(env_name) if trace else None,
+        level=level,
     )
     out = jax.device_get(runner(params, jax.random.key(seed), None))
     if not np.all(out.finished):
@@ -69,10 +59,8 @@ def run_episodes(
 
 
 def outcome_table(env_name: str, results: EpisodeResults) -> dict[str, Any]:
-    """The env's result table (pursuit counts or landing Table 5) of evaluated episodes."""
-    if env_name == "pursuit_evasion":
-        return pursuit_table(results.sums, results.finals)
-    return landing_table(results.finals)
+    """The task's result table (pursuit counts, landing Table 5, ...) of evaluated episodes."""
+    return outcomes_for(env_name).table(results.sums, results.finals)
 
 
 def evaluate_run(
@@ -82,12 +70,13 @@ def evaluate_run(
     seed: int = 0,
     randomize: bool = False,
     trace: bool = False,
-    transfer: bool | TransferConfig = False,
+    transfer: Any = False,
 ) -> tuple[dict[str, Any], EpisodeResults]:
     """Evaluate a trained run with deterministic (mean) actions on ``episodes`` seeded
     episodes at ``level`` (default: the level its checkpoint reached); ``transfer``
-    (landing only): True for the perturbed world of ``marlmpc.envs.landing.transfer``
-    (``TransferConfig()``), or that world with other errors (a ``TransferConfig``).
+    (tasks with a transfer world, e.g. landing): True for its default perturbed world
+    (landing: ``TransferConfig()`` of ``marlmpc.envs.landing.transfer``), or that world
+    with other errors (a ``TransferConfig``).
 
     Returns:
         (report, results): a JSON-ready dict {run, env, level, episodes, seed, randomize,
@@ -99,19 +88,19 @@ def evaluate_run(
         run = load_run(Path(run))
     level = run.level if level is None else level
     env = eval_env(run.config, episodes, level, randomize)
+    if not 1 <= level <= env.n_levels:
+        raise ValueError(
+            f"level {level} is out of range: {run.config.env} has levels 1..{env.n_levels}"
+        )
     perturbed = None
     if transfer is not False:
-        if run.config.env != "rover_landing":
-            raise NoEvaluation(
-                f"transfer trials are defined for rover_landing, not {run.config.env}"
-            )
-        world = TransferConfig() if transfer is True else transfer
-        if not isinstance(world, TransferConfig):
-            raise TypeError(f"transfer must be a bool or a TransferConfig, got {world!r}")
-        env = TransferLanding(env, world)
+        world = outcomes_for(run.config.env).transfer
+        if world is None:
+            raise NoEvaluation(f"{run.config.env} defines no transfer world")
+        env = world(env, transfer)
         perturbed = dataclasses.asdict(env.transfer)
     results = run_episodes(
-        env, run.config.env, learned_controller(env, run.learners), run.params, seed, trace
+        env, run.config.env, learned_controller(env, run.learners), run.params, seed, trace, level
     )
     report = {
         "run": str(run.run_dir),

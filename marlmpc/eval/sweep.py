@@ -17,9 +17,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from marlmpc.envs import drone_world as dw
+from marlmpc.envs.pursuit_evasion.outcomes import pursuit_summary
 from marlmpc.eval.episodes import Controller, episode_runner, learned_controller
 from marlmpc.eval.evaluate import episode_steps
-from marlmpc.eval.outcomes import pursuit_summary
+from marlmpc.eval.outcomes import outcomes_for
 from marlmpc.eval.runs import LoadedRun, eval_env, load_run
 
 PAPER_MASSES_G = tuple(round(30.6 + 2.0 * i, 1) for i in range(11))
@@ -73,7 +74,7 @@ def mass_sweep(
     """
     if not isinstance(run, LoadedRun):
         run = load_run(Path(run))
-    if run.config.env != "pursuit_evasion":
+    if not outcomes_for(run.config.env).mass_sweep:
         raise ValueError(f"the mass sweep is defined for pursuit_evasion, not {run.config.env}")
     if episodes < 1:
         raise ValueError(f"episodes must be positive, got {episodes}")

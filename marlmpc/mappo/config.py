@@ -116,7 +116,7 @@ class TrainConfig:
 
     name: str = "run"
     """Run name: output goes to runs/<name>/."""
-    env: str = "rover_landing"
+    env: str = "landing"
     """Registered environment name (marlmpc.envs.registered())."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Extra keyword overrides of the environment's config."""

@@ -27,8 +27,7 @@ def evaluate(
     """
     env, learners = algo.env, algo.learners
     k_reset, key = jax.random.split(key)
-    obs, env_state = env.reset(k_reset)
-    env_state = env.set_level(env_state, state.curriculum.level)
+    obs, env_state = env.reset(k_reset, state.curriculum.level)
     w = env.n_worlds
     carry = Carry(
         env_state=env_state,

@@ -32,6 +32,7 @@ from marlmpc.hostcpu import Placement
 from marlmpc.mappo import checkpoint
 from marlmpc.mappo.config import TrainConfig, override, to_dict
 from marlmpc.mappo.trainer import MAPPO, TrainState
+from marlmpc.resources import resolve_run
 
 CONFIG = "config.yaml"
 METRICS = "metrics.csv"
@@ -140,7 +141,15 @@ def load_run_config(run_dir: Path) -> TrainConfig:
     path = Path(run_dir) / CONFIG
     if not path.exists():
         raise FileNotFoundError(f"{run_dir} is not a run directory: no {CONFIG}")
-    return override(TrainConfig(), yaml.safe_load(path.read_text()), where=str(path))
+    data = yaml.safe_load(path.read_text())
+    if isinstance(data, dict) and data.get("env") in RENAMED_ENVS:
+        data = {**data, "env": RENAMED_ENVS[data["env"]]}
+    return override(TrainConfig(), data, where=str(path))
+
+
+RENAMED_ENVS = {"rover_landing": "landing"}
+"""Earlier names of registered envs, as run directories written before a rename record
+them: such a run still resumes and evaluates (CHANGELOG.md)."""
 
 
 class MetricsLog:
@@ -226,10 +235,11 @@ def start_from(state: TrainState, source: Path, env: Any = None) -> TrainState:
         ValueError: its actors or critics have other shapes than this run's.
     """
     source = Path(source)
-    # A preset's relative path (``pretrained/<name>``) also works outside the checkout.
-    packaged = Path(__file__).resolve().parents[2] / source
-    if not source.exists() and not source.is_absolute() and packaged.exists():
-        source = packaged
+    # A preset's ``pretrained/<name>`` (or a bare shipped name) also works outside the
+    # checkout, with the installed package's copy.
+    parts = source.parts[1:] if source.parts[:1] == ("pretrained",) else source.parts
+    if not source.exists() and not source.is_absolute() and len(parts) == 1:
+        source = resolve_run(parts[0])
     src_config = load_run_config(source)
     saved = checkpoint.read(source)
     src_env = make_env(src_config) if env is None else with_worlds(env, src_config.ppo.n_worlds)

@@ -142,8 +142,7 @@ class MAPPO:
 
     def _fresh_carry(self, env: MultiAgentEnv, key: jax.Array) -> Carry:
         """Freshly reset worlds of ``env`` at the configured level, MPC warm starts cold."""
-        obs, env_state = env.reset(key)
-        env_state = env.set_level(env_state, self.config.level)
+        obs, env_state = env.reset(key, self.config.level)
         w = env.n_worlds
         return Carry(
             env_state=env_state,

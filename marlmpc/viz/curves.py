@@ -149,3 +149,20 @@ def success_levels_figure(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return fig
+
+
+def training_curve_figure(rows: Rows, name: str) -> Figure:
+    """The quickstart's figure: success rate and episode return against world-steps, raw
+    (iterations in which no episode ended are skipped: they carry no rate or return)."""
+    done = _with_episodes(rows)
+    steps = column(done, "world_steps")
+    fig = new_figure(10.0, 3.8)
+    ax1, ax2 = fig.subplots(1, 2)
+    ax1.plot(steps, column(done, "success_rate"), marker=".")
+    ax1.set(xlabel="world-steps", ylabel="success rate (completed episodes)", ylim=(-0.02, 1.02))
+    ax2.plot(steps, column(done, "episode_return"), marker=".")
+    ax2.set(xlabel="world-steps", ylabel="mean episode return")
+    for ax in (ax1, ax2):
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+    fig.suptitle(f"training curve: {name}")
+    return fig

@@ -15,8 +15,6 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from marlmpc.envs import drone_world as dw
-
 RENDER_ROVER_SIZE = (0.12, 0.10, 0.05)
 """Half sizes (m) of the rover box drawn for the landing task."""
 
@@ -40,24 +38,14 @@ def gl_available() -> bool:
     return True
 
 
-def poses_trace(env_name: str):
-    """``trace(state) -> (W, K, 7)`` [position, quaternion x y z w] of every body to draw:
-    pursuit-evasion the four drones; landing the drone and the rover (on the floor)."""
-    if env_name == "pursuit_evasion":
-        return lambda s: jnp.concatenate([dw.position(s.sim), s.sim.states.quat], axis=-1)
-    if env_name == "rover_landing":
-
-        def landing(s):
-            drone = jnp.concatenate([dw.position(s.sim), s.sim.states.quat], axis=-1)[:, 0]
-            half = s.rover.heading / 2
-            zeros = jnp.zeros_like(half)
-            quat = jnp.stack([zeros, zeros, jnp.sin(half), jnp.cos(half)], -1)
-            z = jnp.full_like(half, RENDER_ROVER_SIZE[2])
-            rover = jnp.concatenate([s.rover.pos, z[:, None], quat], -1)
-            return jnp.stack([drone, rover], axis=1)
-
-        return landing
-    raise KeyError(f"no render trace for env {env_name!r}")
+def lift_rovers(poses: np.ndarray, bodies: tuple[str, ...]) -> np.ndarray:
+    """Poses (..., K, 7) with each rover body's centre raised from the floor to its drawn
+    box's half height (``RENDER_ROVER_SIZE``); ``bodies`` are the K kinds."""
+    out = np.array(poses, copy=True)
+    for k, kind in enumerate(bodies):
+        if kind == "rover":
+            out[..., k, 2] += RENDER_ROVER_SIZE[2]
+    return out
 
 
 class EpisodeRenderer:

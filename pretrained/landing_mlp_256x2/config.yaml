@@ -1,6 +1,6 @@
 # resolved config of run 'land_mlp_s0'
 name: land_mlp_s0
-env: rover_landing
+env: landing
 env_kwargs: {}
 level: 1
 curriculum: true

@@ -1,6 +1,6 @@
 # resolved config of run 'land_mpc'; its first 93 iterations (to 3.05M world-steps) ran with ppo.mpc_update: resolve; its first 738 iterations (to 24.18M world-steps) ran with ppo.entropy_reduction: sum
 name: land_mpc
-env: rover_landing
+env: landing
 env_kwargs: {}
 level: 1
 curriculum: true

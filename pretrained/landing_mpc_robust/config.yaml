@@ -1,6 +1,6 @@
 # resolved config of run 'land_mpc_robust'
 name: land_mpc_robust
-env: rover_landing
+env: landing
 env_kwargs:
   transfer:
     mass_error: 0.15

@@ -78,7 +78,7 @@ def test_pursuit_evasion_median_team_reward_matches_the_published_env():
 
 def test_landing_drone_smoothness_cost_matches_the_published_scale():
     # 128 worlds x 200 steps; 256 worlds x 300 steps gave mean 0.107, median 0.085.
-    env = make("rover_landing", n_worlds=128, level=1)
+    env = make("landing", n_worlds=128, level=1)
     log_std = {"drone": DRONE_LOG_STD, "rover": ROVER_LOG_STD}
     _, _, terms = noisy_rollout(env, jax.random.key(0), 200, log_std)
     cost = -(terms["thrust_smoothness"] + terms["rpy_smoothness"])

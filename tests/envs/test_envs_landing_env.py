@@ -33,7 +33,7 @@ CONTRACT_INFOS = {
 
 @pytest.fixture(scope="module")
 def env():
-    return make("rover_landing", n_worlds=N)
+    return make("landing", n_worlds=N)
 
 
 @pytest.fixture(scope="module")
@@ -235,7 +235,7 @@ def test_ornstein_uhlenbeck_disturbance_from_level_4(env, step, reset):
     force = np.asarray(state.sim.states.force)
     assert 0.0 < np.abs(force).max() < 0.01 and np.abs(state.sim.states.torque).max() > 0.0
     # Stationary std of the process: sigma_force (5 mN) after many time constants (1 / 0.5 s).
-    big = make("rover_landing", n_worlds=512, level=4)
+    big = make("landing", n_worlds=512, level=4)
     row = jax.tree.map(lambda x: x[3], LEVELS)
     sim = big.world.init_data()
 
@@ -310,7 +310,7 @@ def test_bad_input_raises_naming_the_problem(env, reset):
     with pytest.raises(ValueError, match="level"):
         env.set_level(state, 7)
     with pytest.raises(TypeError):
-        make("rover_landing", n_world=3)
+        make("landing", n_world=3)
 
 
 def test_rover_is_held_at_the_arena_edge_and_penalized(env, step, reset):

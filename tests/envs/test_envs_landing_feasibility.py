@@ -13,7 +13,7 @@ from marlmpc.envs.landing.scripted import ScriptedLanding, first_episode_outcome
 
 @pytest.fixture(scope="module")
 def env():
-    return make("rover_landing", n_worlds=200)
+    return make("landing", n_worlds=200)
 
 
 def check(out, level):

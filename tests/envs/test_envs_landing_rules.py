@@ -13,8 +13,8 @@ from marlmpc.envs.landing.observations import (
     global_state,
     rover_observation,
 )
+from marlmpc.envs.landing.outcomes import primary_cause
 from marlmpc.envs.landing.rewards import ALL_TERMS, agent_rewards, reward_terms
-from marlmpc.eval.outcomes import primary_cause
 
 CFG = LandingConfig(n_worlds=1)
 H = CFG.pad_height

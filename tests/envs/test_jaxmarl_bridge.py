@@ -143,7 +143,7 @@ def test_bad_input_names_the_problem(monkeypatch):
 def test_marlmpc_train_runs_the_preset_on_a_jaxmarl_env_split_over_two_devices(tmp_path):
     import csv
 
-    from marlmpc.mappo.commands import train_command
+    from marlmpc.cli.training import train_command
     from marlmpc.mappo.presets import load_preset
 
     config = load_preset("jaxmarl_simple_spread", {"total_world_steps": 3 * 16 * 128})
@@ -153,7 +153,7 @@ def test_marlmpc_train_runs_the_preset_on_a_jaxmarl_env_split_over_two_devices(t
     assert [int(r["world_steps"]) for r in rows] == [2048, 4096, 6144]
     assert all(float(r["episode_return"]) < 0 for r in rows)  # MPE rewards are costs
     assert train_command(config, tmp_path / config.name, False, tmp_path, None, 1) == 0
-    from marlmpc import cli
+    from marlmpc.cli import commands
 
     with pytest.raises(SystemExit, match="no evaluation of env 'jaxmarl:MPE_simple_spread_v3'"):
-        cli.evaluate(tmp_path / config.name, episodes=2)
+        commands.evaluate(tmp_path / config.name, episodes=2)

@@ -18,7 +18,7 @@ N = 16
 
 @pytest.fixture(scope="module")
 def env():
-    return make("rover_landing", n_worlds=N, level=4, episode_seconds=0.5)  # 25-step episodes
+    return make("landing", n_worlds=N, level=4, episode_seconds=0.5)  # 25-step episodes
 
 
 _JIT: dict = {}
@@ -196,7 +196,7 @@ def test_estimator_gains_and_settings():
 
 def test_training_in_the_perturbed_world_through_make(env):
     robust = make(
-        "rover_landing",
+        "landing",
         n_worlds=4,
         level=4,
         transfer={"latency_steps": 2, "latency_min_steps": 0, "estimator": {"accel_noise": 0.1}},
@@ -207,6 +207,6 @@ def test_training_in_the_perturbed_world_through_make(env):
     assert isinstance(half, TransferLanding) and half.n_worlds == 2
     assert half.transfer == robust.transfer
     with pytest.raises(KeyError, match="latency_step'"):
-        make("rover_landing", n_worlds=2, transfer={"latency_step": 1})
+        make("landing", n_worlds=2, transfer={"latency_step": 1})
     with pytest.raises(KeyError, match="estimator"):
-        make("rover_landing", n_worlds=2, transfer={"estimator": {"gain": 1.0}})
+        make("landing", n_worlds=2, transfer={"estimator": {"gain": 1.0}})

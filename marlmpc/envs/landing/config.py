@@ -79,7 +79,7 @@ class LandingRewardConfig:
 
 @dataclass(frozen=True)
 class LandingConfig:
-    """Keyword overrides of ``make("rover_landing", ...)``.
+    """Keyword overrides of ``make("landing", ...)``.
 
     Defaults are the paper's Tables 3 and 4 and, where it is silent, the authors' published
     run (action box, success tolerances, arena, rover spawn and disturbances; see

@@ -91,7 +91,7 @@ ROVER_LOG_STD = (-0.6, -0.6, -0.6)
 
 class LandingEnv(SpecDims):
     """The landing environment; keyword arguments are :class:`LandingConfig` fields
-    (registered as ``rover_landing`` by :mod:`marlmpc.envs.landing.transfer`)."""
+    (registered as ``landing`` by :mod:`marlmpc.envs.landing.task`)."""
 
     agents: tuple[str, ...] = AGENTS
     policy_groups: tuple[tuple[str, ...], ...] = (("drone",), ("rover",))

@@ -25,7 +25,7 @@ per episode and world (draws held for the episode):
 ``TransferConfig()`` is the one perturbed world of ``marlmpc eval RUN --transfer``; its
 values are documented in docs/results/landing.md. With every error zero and no estimator
 (``NONE``) the wrapper steps exactly as the env it wraps (tested). Training in such a world
-(robust presets): ``make("rover_landing", transfer={...TransferConfig fields...})``.
+(robust presets): ``make("landing", transfer={...TransferConfig fields...})``.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from flax import struct
 from jax.scipy.spatial.transform import Rotation
 
 from marlmpc.envs import drone_world as dw
-from marlmpc.envs.base import SpecDims, register, with_worlds
+from marlmpc.envs.base import SpecDims, with_worlds
 from marlmpc.envs.landing.env import LandingEnv, LandingState
 from marlmpc.envs.landing.estimator import DroneEstimator, Estimate, EstimatorConfig
 from marlmpc.envs.landing.observations import LandingFrame
@@ -362,9 +362,8 @@ class TransferLanding(SpecDims):
         return state.replace(inner=self.env.set_level(state.inner, level))
 
 
-@register("rover_landing")
 def landing_env(transfer: dict | TransferConfig | None = None, **overrides) -> SpecDims:
-    """``make("rover_landing", ...)``: the landing env (``LandingConfig`` fields as
+    """``make("landing", ...)``: the landing env (``LandingConfig`` fields as
     ``overrides``), in the perturbed world of ``transfer`` when given (training robust
     policies; evaluation picks its own world)."""
     env = LandingEnv(**overrides)

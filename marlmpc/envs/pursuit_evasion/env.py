@@ -31,7 +31,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from marlmpc.envs import drone_world as dw
-from marlmpc.envs.base import AgentSpec, SpecDims, register
+from marlmpc.envs.base import AgentSpec, SpecDims
 from marlmpc.envs.curriculum import level_params
 from marlmpc.envs.pursuit_evasion import pursuer_law as law
 from marlmpc.envs.pursuit_evasion.config import (
@@ -98,7 +98,6 @@ class PursuitEvasionState:
     level: Array
 
 
-@register("pursuit_evasion")
 class PursuitEvasionEnv(SpecDims):
     """See the module docstring; keyword arguments are ``PursuitEvasionConfig`` fields."""
 
@@ -150,9 +149,12 @@ class PursuitEvasionEnv(SpecDims):
             self._check_spawn_boxes()
 
     # ------------------------------------------------------------------ API
-    def reset(self, key: Array) -> tuple[dict[str, Array], PursuitEvasionState]:
-        """Start every world at the configured level."""
-        empty = self._initial_state(jnp.asarray(self.cfg.level, jnp.int32))
+    def reset(
+        self, key: Array, level: int | Array | None = None
+    ) -> tuple[dict[str, Array], PursuitEvasionState]:
+        """Start every world at ``level`` (clipped to 1..10; default: the config's)."""
+        level = self.cfg.level if level is None else level
+        empty = self._initial_state(jnp.clip(jnp.asarray(level, jnp.int32), 1, self.n_levels))
         state = self._reset_worlds(key, empty, jnp.ones(self.n_worlds, bool))
         return self.observations(state), state
 

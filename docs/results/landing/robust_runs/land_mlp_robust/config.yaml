@@ -1,6 +1,6 @@
 # resolved config of run 'land_mlp_robust'
 name: land_mlp_robust
-env: rover_landing
+env: landing
 env_kwargs:
   transfer:
     mass_error: 0.15

@@ -178,7 +178,7 @@ def test_cli_reports_unusable_checkpoints_in_one_line(tmp_path):
 def test_the_cli_prints_a_fallback_as_one_warning_line(monkeypatch):
     import io
 
-    from marlmpc import cli
+    from marlmpc.cli import app as cli
 
     out = io.StringIO()
     warning = ckpt.CheckpointFallback("a.npz is missing; using the previous checkpoint b.npz")

@@ -16,10 +16,10 @@ from marlmpc.mappo.config import TrainConfig, override
 from marlmpc.mappo.trainer import MAPPO
 from marlmpc.viz.curves import level_advances, success_levels_figure, training_curves_figure
 from marlmpc.viz.sweep_plot import compare_figure, sweep_figure
-from marlmpc.viz.trajectories import landing_figure, pursuit_figure
+from marlmpc.viz.trajectories import episode_figure, trials_figure
 
 
-def _config(name, env="rover_landing"):
+def _config(name, env="landing"):
     return override(
         TrainConfig(),
         {
@@ -78,7 +78,7 @@ def test_eval_command_writes_the_table_json(run_dir, capsys):
     out = run_dir / "eval" / "e.json"
     cli.main(["eval", str(run_dir), "--episodes", "4", "--out", str(out)])
     report = json.loads(out.read_text())
-    assert report["episodes"] == 4 and report["level"] == 1 and report["env"] == "rover_landing"
+    assert report["episodes"] == 4 and report["level"] == 1 and report["env"] == "landing"
     table = report["table"]
     assert len(table["trials"]) == 4
     assert table["landed"] + table["crashed"] + table["out_of_bounds"] + table["timeout"] == 4
@@ -166,8 +166,9 @@ def test_trajectory_figures_have_the_paper_panels():
     trace = np.cumsum(np.ones((t, w, 4, 3)) * 0.01, axis=0)
     inside = np.ones((t, w), bool)
     inside[20:, 1] = False
-    assert len(pursuit_figure(trace, inside).axes) == 4  # x, y, z curves + 3D
-    fig = landing_figure(trace[:, :, :2], inside, np.array([True, False]), trials=2)
+    names = ("e0", "e1", "p0", "p1")
+    assert len(episode_figure(trace, inside, names).axes) == 4  # x, y, z curves + 3D
+    fig = trials_figure(trace[:, :, :2], inside, np.array([True, False]), trials=2)
     assert len(fig.axes) == 1
     lines = fig.axes[0].get_lines()
     assert [ln.get_linestyle() for ln in lines] == ["-", "--", "-", "--"]
@@ -212,8 +213,8 @@ def test_render_command_renders_an_evaluation_episode(run_dir, capsys):
 
 @pytest.mark.slow
 def test_report_gathers_tables_and_embedded_figures(run_dir):
+    from marlmpc.cli.tasks import run_report
     from marlmpc.viz.figures import save
-    from marlmpc.viz.tasks import run_report
 
     masses = [30.6, 32.6]
     save(
@@ -230,8 +231,8 @@ def test_report_gathers_tables_and_embedded_figures(run_dir):
 
 
 def test_seeds_of_one_setting_plot_as_one_band(tmp_path):
+    from marlmpc.cli.tasks import group_seeds
     from marlmpc.viz.curves import seed_band
-    from marlmpc.viz.tasks import group_seeds
 
     dirs = []
     # Seed 1 was told to stop at level 5: when a run stops is not its setting.

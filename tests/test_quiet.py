@@ -19,14 +19,14 @@ def test_a_command_prints_only_its_own_lines(tmp_path):
     out = _python(code, tmp_path)
     assert out.returncode != 0
     assert out.stdout == ""
-    assert out.stderr == "marlmpc: run directory no_such_run does not exist\n"
+    assert out.stderr.startswith("marlmpc: no_such_run is neither a run directory nor a shipped")
+    assert out.stderr.count("\n") == 1
 
 
 def test_building_a_crazyflow_sim_is_quiet_but_other_warnings_show(tmp_path):
     code = """
 import warnings
-from marlmpc.cli import _quiet_third_party
-_quiet_third_party()
+import marlmpc  # installs marlmpc.quiet's filter, as library use does
 import mujoco
 from crazyflow.sim import Sim
 Sim(n_worlds=1, n_drones=1)  # attaches the drone spec with an empty prefix

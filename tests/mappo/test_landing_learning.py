@@ -1,7 +1,7 @@
 """Learning test: the MPC actors raise their landing rate on landing level 1.
 
 Settings are the quickstart's (preset ``landing_mpc_prior`` with
-``marlmpc.mappo.commands.QUICKSTART``: 64 worlds x 64 steps, lr 5e-4, dt 0.1 s MPC with the
+``marlmpc.cli.training.QUICKSTART``: 64 worlds x 64 steps, lr 5e-4, dt 0.1 s MPC with the
 hand-set landing prior, exploration log-std -2), on the landing env of the published runs
 (25 s episodes, touchdown within 0.10 m, relative speed < 0.1 m/s, sink < 0.08 m/s, tilt
 < 0.05 rad). The landing rate is the training one (sampled actions): landed episodes over
@@ -22,7 +22,7 @@ import jax
 import numpy as np
 import pytest
 
-from marlmpc.mappo.commands import QUICKSTART, QUICKSTART_PRESET
+from marlmpc.cli.training import QUICKSTART, QUICKSTART_PRESET
 from marlmpc.mappo.presets import load_preset
 from marlmpc.mappo.run import make_env
 from marlmpc.mappo.trainer import MAPPO

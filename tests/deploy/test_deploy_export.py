@@ -2,7 +2,6 @@
 acts as the run's deterministic policy on recorded observations; bad artifacts raise."""
 
 import json
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -12,8 +11,9 @@ from marlmpc.deploy.export import export_run
 from marlmpc.deploy.runtime import ArtifactError, load
 from marlmpc.eval.episodes import learned_controller
 from marlmpc.eval.runs import eval_env, load_run
+from marlmpc.resources import pretrained_dir
 
-PRETRAINED = Path(__file__).resolve().parents[1] / "pretrained"
+PRETRAINED = pretrained_dir()
 SHIPPED = sorted(p.name for p in PRETRAINED.iterdir() if p.is_dir())
 WORLDS, STEPS = 2, 8
 

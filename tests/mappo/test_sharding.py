@@ -91,7 +91,7 @@ def test_split_rollout_of_linearized_mpc_actors_and_its_training_iteration():
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize("env_name", ["pursuit_evasion", "rover_landing"])
+@pytest.mark.parametrize("env_name", ["pursuit_evasion", "landing"])
 def test_split_rollout_of_the_crazyflow_envs_is_each_device_running_its_own_worlds(env_name):
     """The real envs: their shared state leaves (level, simulator settings) stay the same
     on both devices, and each device's worlds are the smaller env's rollout."""

@@ -24,7 +24,7 @@ def _actor(env, delay):
 
 @pytest.fixture(scope="module")
 def env():
-    return make("rover_landing", n_worlds=N, level=1, episode_seconds=0.5)
+    return make("landing", n_worlds=N, level=1, episode_seconds=0.5)
 
 
 def test_without_delay_it_is_the_published_actor(env):

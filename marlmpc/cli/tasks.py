@@ -1,7 +1,9 @@
 """What the evaluation and figure subcommands of ``marlmpc`` do, one function each.
 
-Outputs go to ``RUN/eval/`` unless an output path is given. Every function returns the
-paths it wrote, so the report (and the tests) can use them.
+A run is a run directory or a shipped policy's name (``marlmpc.resources.resolve_run``).
+Outputs go to ``RUN/eval/`` (a shipped policy's to ``./eval/<name>/``) unless an output
+path is given. Every function returns the paths it wrote, so the report (and the tests)
+can use them.
 """
 
 from __future__ import annotations
@@ -13,14 +15,20 @@ from typing import Any
 
 import numpy as np
 
+from marlmpc.envs.registry import task
+from marlmpc.resources import output_dir, resolve_run
+
 
 def eval_dir(run_dir: Path) -> Path:
-    """Default output folder of a run's evaluation: ``RUN/eval``."""
-    return Path(run_dir) / "eval"
+    """Default output folder of a run's evaluation (``marlmpc.resources.output_dir``)."""
+    return output_dir(run_dir)
 
 
 def success_label(env_name: str) -> str:
-    return "evader win rate" if env_name == "pursuit_evasion" else "landing rate"
+    """What the task's success flag is called ("landing rate"); "success rate" for a task
+    without outcomes."""
+    found = task(env_name).outcomes
+    return "success rate" if found is None else found.success_label
 
 
 def run_eval(
@@ -34,16 +42,14 @@ def run_eval(
     transfer: bool = False,
 ) -> tuple[dict, Path, str]:
     """Evaluate; write the JSON; return (report, path, Markdown table)."""
+    run_dir = resolve_run(run_dir)
     from marlmpc.eval.evaluate import evaluate_run
-    from marlmpc.eval.outcomes import format_landing_table, format_pursuit_table
+    from marlmpc.eval.outcomes import outcomes_for
 
     report, _ = evaluate_run(Path(run_dir), episodes, level, seed, randomize, transfer=transfer)
     where = ", transfer world" if transfer else ""
     title = f"{Path(run_dir).name}, level {report['level']}, seed {seed}{where}"
-    if report["env"] == "pursuit_evasion":
-        text = format_pursuit_table(title, report["table"])
-    else:
-        text = format_landing_table(title, report["table"], max_rows=rows)
+    text = outcomes_for(report["env"]).format_table(title, report["table"], rows)
     name = f"eval_level{report['level']}_seed{seed}{'_transfer' if transfer else ''}.json"
     path = Path(out) if out else eval_dir(run_dir) / name
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -55,6 +61,7 @@ def run_sweep(
     run_dir: Path, episodes: int, seed: int, out_dir: Path | None = None, progress: Any = None
 ) -> tuple[dict, list[Path]]:
     """The mass sweep of one run: JSON, CSV and heatmap PNG."""
+    run_dir = resolve_run(run_dir)
     from marlmpc.eval.sweep import mass_sweep, write_sweep
     from marlmpc.viz.figures import save
     from marlmpc.viz.sweep_plot import sweep_figure
@@ -69,6 +76,7 @@ def run_sweep(
 
 def sweep_compare(a: Path, b: Path, out: Path | None, episodes: int, seed: int) -> Path:
     """Figure 4 from two runs' sweeps (computed first where ``RUN/eval`` has none)."""
+    a, b = resolve_run(a), resolve_run(b)
     from marlmpc.eval.sweep import read_sweep
     from marlmpc.viz.figures import save
     from marlmpc.viz.sweep_plot import compare_figure
@@ -101,6 +109,7 @@ def group_seeds(run_dirs: list[Path]) -> dict[str, list[Path]]:
     512x2/512x2 tanh" for a tanh-bounded MLP mean), or, where two groups share one, the
     first run's name.
     """
+    run_dirs = [resolve_run(r) for r in run_dirs]
     import dataclasses
     import json
 
@@ -128,6 +137,7 @@ def group_seeds(run_dirs: list[Path]) -> dict[str, list[Path]]:
 def run_plots(run_dirs: list[Path], out_dir: Path | None = None) -> list[Path]:
     """Figure 3 (training_curves.png) and Figure 7 (success_rate.png) of the runs; runs
     that differ only in their seed are one curve with the seeds' range as a band."""
+    run_dirs = [resolve_run(r) for r in run_dirs]
     from marlmpc.mappo.run import load_run_config, read_metrics
     from marlmpc.viz.curves import success_levels_figure, training_curves_figure
     from marlmpc.viz.figures import save
@@ -165,23 +175,29 @@ def run_trajectories(
 ) -> Path:
     """Figure 5 (pursuit-evasion, first trial) or Figure 9 (landing, ``trials`` trials;
     ``transfer``: in the transfer trials' perturbed world)."""
+    run_dir = resolve_run(run_dir)
     from marlmpc.eval.evaluate import evaluate_run
+    from marlmpc.eval.outcomes import outcomes_for
     from marlmpc.viz.figures import save
-    from marlmpc.viz.trajectories import landing_figure, pursuit_figure
+    from marlmpc.viz.trajectories import episode_figure, trials_figure
 
+    if trials < 1:
+        raise ValueError(f"trials must be positive, got {trials}")
     report, res = evaluate_run(Path(run_dir), trials, level, seed, trace=True, transfer=transfer)
-    if report["env"] == "pursuit_evasion":
-        fig = pursuit_figure(res.trace, res.in_episode, 0)
-        name = "trajectories_pursuit.png"
+    found = outcomes_for(report["env"])
+    where = ", transfer" if transfer else ""
+    if found.figure == "episode":
+        fig = episode_figure(res.trace, res.in_episode, found.body_names, 0)
     else:
-        fig = landing_figure(
+        fig = trials_figure(
             res.trace,
             res.in_episode,
-            res.finals["landed"],
+            res.finals["success"],
             trials,
-            f"{Path(run_dir).name}, level {report['level']}" + (", transfer" if transfer else ""),
+            f"{Path(run_dir).name}, level {report['level']}{where}",
+            found.body_names,
         )
-        name = "trajectories_landing_transfer.png" if transfer else "trajectories_landing.png"
+    name = f"trajectories_{report['env']}{'_transfer' if transfer else ''}.png"
     return save(fig, Path(out) if out else eval_dir(run_dir) / name)
 
 
@@ -189,6 +205,7 @@ def run_bench_inference(
     run_dirs: list[Path], repeats: int, out: Path | None = None
 ) -> tuple[list[dict], str, Path]:
     """Table 4 rows for the runs; writes JSON; returns (rows, Markdown, path)."""
+    run_dirs = [resolve_run(r) for r in run_dirs]
     from marlmpc.eval.bench import format_inference_table, inference_table
 
     rows = [r for run in run_dirs for r in inference_table(Path(run), repeats)]
@@ -209,34 +226,35 @@ def run_render(
     max_seconds: float | None,
 ) -> tuple[Path, Path, int]:
     """Render the first evaluation episode (world 0) to ``out`` (.mp4) and a .png still."""
+    run_dir = resolve_run(run_dir)
     from marlmpc.eval.episodes import episode_runner, learned_controller
     from marlmpc.eval.evaluate import episode_steps
-    from marlmpc.eval.outcomes import summary_for
+    from marlmpc.eval.outcomes import outcomes_for
     from marlmpc.eval.runs import eval_env, load_run
-    from marlmpc.viz.render import ensure_gl, poses_trace, render_episode
+    from marlmpc.viz.render import ensure_gl, lift_rovers, render_episode
 
     ensure_gl()
     import jax
 
     run = load_run(Path(run_dir))
+    found = outcomes_for(run.config.env)
     env = eval_env(run.config, 1, run.level if level is None else level)
     runner = episode_runner(
         env,
         learned_controller(env, run.learners),
-        summary_for(run.config.env),
+        found.summary,
         episode_steps(env),
-        trace=poses_trace(run.config.env),
+        trace=found.poses,
     )
     res = jax.device_get(runner(run.params, jax.random.key(seed), None))
     poses = np.asarray(res.trace)[np.asarray(res.in_episode)[:, 0], 0]
     if max_seconds is not None:
         poses = poses[: max(1, int(max_seconds * env.cfg.control_freq))]
-    landing = run.config.env == "rover_landing"
     frames = render_episode(
-        poses,
-        1 if landing else 4,
+        lift_rovers(poses, found.bodies),
+        found.bodies.count("drone"),
         out,
-        rover=landing,
+        rover="rover" in found.bodies,
         every=every,
         control_freq=env.cfg.control_freq,
         width=width,
@@ -250,6 +268,7 @@ def run_report(
 ) -> tuple[Path, Path]:
     """One report of the runs: training curves, evaluation tables, trajectories, mass
     sweeps found in ``RUN/eval`` (and their comparison for two pursuit runs), Table 4."""
+    run_dirs = [resolve_run(r) for r in run_dirs]
     from marlmpc.mappo.run import load_run_config
     from marlmpc.viz.report import Block, write_report
 
@@ -280,9 +299,9 @@ def run_report(
             shutil.copyfile(sweep, copy)
             blocks.append(Block("img", str(copy), f"{name}: mass sweep (evader win rate)"))
             sweeps.append(run)
-    pursuit = [r for r in sweeps if load_run_config(r).env == "pursuit_evasion"]
-    if len(pursuit) >= 2:
-        path = sweep_compare(pursuit[0], pursuit[1], out_dir / "mass_sweep_compare.png", 0, seed)
+    swept = [r for r in sweeps if task(load_run_config(r).env).outcomes.mass_sweep]
+    if len(swept) >= 2:
+        path = sweep_compare(swept[0], swept[1], out_dir / "mass_sweep_compare.png", 0, seed)
         blocks.append(Block("h2", "Mass sweep comparison"))
         blocks.append(Block("img", str(path), "A, B and A − B (red: A wins more)"))
     blocks.append(Block("h2", "Network sizes, training and inference time (Table 4)"))

@@ -8,16 +8,12 @@ import pytest
 from marlmpc.envs import make
 from marlmpc.envs.landing.config import LEVELS
 from marlmpc.envs.landing.events import CRASH_CAUSES
+from marlmpc.envs.landing.outcomes import format_landing_table, landing_table
 from marlmpc.envs.landing.scripted import scripted_actions
+from marlmpc.envs.pursuit_evasion.outcomes import format_pursuit_table, pursuit_summary
 from marlmpc.envs.pursuit_evasion.rules import apply_death_rules, reward_terms
 from marlmpc.eval.episodes import Controller, constant_controller, episode_runner
 from marlmpc.eval.evaluate import outcome_table, run_episodes
-from marlmpc.eval.outcomes import (
-    format_landing_table,
-    format_pursuit_table,
-    landing_table,
-    pursuit_summary,
-)
 
 
 def test_hovering_evaders_are_all_captured_by_untangled_pursuers():
@@ -61,10 +57,10 @@ def test_published_spawns_give_free_wins_and_pursuer_collisions_count_two_drones
 
 
 def test_scripted_landing_controller_lands_every_trial():
-    env = make("rover_landing", n_worlds=4, level=1, randomize=False)
+    env = make("landing", n_worlds=4, level=1, randomize=False)
     ctrl = Controller(lambda p, obs, state, m: (scripted_actions(env, state), m), lambda n: ())
-    res = run_episodes(env, "rover_landing", ctrl, seed=3)
-    table = outcome_table("rover_landing", res)
+    res = run_episodes(env, "landing", ctrl, seed=3)
+    table = outcome_table("landing", res)
     assert table["landing_rate"] == 1.0 and table["crashed"] == 0 and table["timeout"] == 0
     d = np.hypot([t["dx"] for t in table["trials"]], [t["dy"] for t in table["trials"]])
     np.testing.assert_allclose(d, [t["d"] for t in table["trials"]], atol=1e-5)
@@ -74,9 +70,9 @@ def test_scripted_landing_controller_lands_every_trial():
 
 def test_a_falling_drone_crashes_with_a_cause_in_every_trial():
     # Minimum thrust, level attitude: the drone drops onto the pad or the floor.
-    env = make("rover_landing", n_worlds=8, level=1, randomize=False)
+    env = make("landing", n_worlds=8, level=1, randomize=False)
     drop = constant_controller({"drone": (0.0, 0.0, 0.0, -1.0), "rover": (0.0, 0.0, 0.0)})
-    table = outcome_table("rover_landing", run_episodes(env, "rover_landing", drop, seed=0))
+    table = outcome_table("landing", run_episodes(env, "landing", drop, seed=0))
     assert table["crashed"] == 8 and table["landed"] == 0
     assert sum(table["crash_causes"].values()) == 8
     assert all(t["cause"] in CRASH_CAUSES for t in table["trials"])
@@ -133,7 +129,7 @@ def test_landing_table_counts_results_causes_and_offsets():
             [0, bit["sliding"] | bit["fast_descent"], 0, 0, bit["ground"]], np.int32
         ),
     }
-    table = landing_table(finals)
+    table = landing_table({}, finals)
     assert table["landed"] == 2 and table["landing_rate"] == 0.4 and table["crashed"] == 2
     assert [t["result"] for t in table["trials"]] == [
         "Success",
@@ -160,7 +156,7 @@ def test_landing_table_counts_results_causes_and_offsets():
     assert "Crashes by primary cause: ground 1, fast descent 1" in text
     assert "landed (mean ± std, m): Δx 0.015 ± 0.015" in text
     assert "3 more trials" in text
-    none_landed = landing_table({k: v[3:] for k, v in finals.items()})
+    none_landed = landing_table({}, {k: v[3:] for k, v in finals.items()})
     assert none_landed["offsets_landed"] is None and none_landed["mean_error_landed"] is None
 
 

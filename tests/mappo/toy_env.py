@@ -90,8 +90,8 @@ class ToyEnv:
             level=level,
         )
 
-    def reset(self, key: jax.Array) -> tuple[dict[str, jax.Array], ToyState]:
-        state = self._spawn(key, jnp.asarray(self.level, jnp.int32))
+    def reset(self, key: jax.Array, level=None) -> tuple[dict[str, jax.Array], ToyState]:
+        state = self._spawn(key, jnp.asarray(self.level if level is None else level, jnp.int32))
         return self._obs(state), state
 
     def _features(self, state: ToyState) -> jax.Array:

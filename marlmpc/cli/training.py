@@ -1,7 +1,8 @@
 """What ``marlmpc train`` and ``marlmpc quickstart`` do, behind the thin CLI functions.
 
-Progress bar (rich), training-curve figure (matplotlib) and console messages live here, at
-the edge; the training itself is ``marlmpc.mappo.run.run_training``.
+The training console (a rich progress bar and its warnings) and the console messages live
+here, at the edge; the training itself is ``marlmpc.mappo.run.run_training``, the
+quickstart's figure ``marlmpc.viz.curves.training_curve_figure``.
 """
 
 from __future__ import annotations
@@ -152,33 +153,6 @@ def _checkpoint_step(meta: Path) -> int:
         return 0
 
 
-def plot_training_curve(run_dir: Path) -> Path:
-    """training_curve.png in ``run_dir``: success rate and episode return over world-steps."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from marlmpc.mappo.run import read_metrics
-
-    # Iterations in which no episode ended carry no success rate or return.
-    rows = [r for r in read_metrics(run_dir) if r["episodes"] > 0]
-    steps = [r["world_steps"] for r in rows]
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
-    ax1.plot(steps, [r["success_rate"] for r in rows], marker=".")
-    ax1.set(xlabel="world-steps", ylabel="success rate (completed episodes)", ylim=(-0.02, 1.02))
-    ax2.plot(steps, [r["episode_return"] for r in rows], marker=".")
-    ax2.set(xlabel="world-steps", ylabel="mean episode return")
-    for ax in (ax1, ax2):
-        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
-    fig.suptitle(f"training curve: {Path(run_dir).name}")
-    fig.tight_layout()
-    path = Path(run_dir) / "training_curve.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
 def _devices(count: int | str, config: TrainConfig, placement: Placement | None) -> list:
     """The devices the rollout's worlds split over (``sharding.choose_devices``); says so,
     and exits naming the problem on a bad ``count``."""
@@ -203,6 +177,9 @@ def quickstart_command(
     from marlmpc.mappo import run
     from marlmpc.mappo.evaluate import evaluate
     from marlmpc.mappo.presets import load_preset
+    from marlmpc.mappo.run import read_metrics
+    from marlmpc.viz.curves import training_curve_figure
+    from marlmpc.viz.figures import save
 
     config = load_preset(QUICKSTART_PRESET, {**QUICKSTART, "max_minutes": minutes})
     chosen = _devices(devices, config, placement)
@@ -226,7 +203,9 @@ def quickstart_command(
         result.algo, result.state, jax.random.key(config.seed + 1), max_steps=episode_steps + 64
     )
     (run_dir / "evaluation.json").write_text(json.dumps(scores, indent=2))
-    figure = plot_training_curve(run_dir)
+    figure = save(
+        training_curve_figure(read_metrics(run_dir), run_dir.name), run_dir / "training_curve.png"
+    )
     first, last = training_success_rates(run_dir / run.METRICS)
     print(
         f"landing rate {scores['success_rate']:.1%} over {scores['episodes']:.0f} evaluation"

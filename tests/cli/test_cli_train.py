@@ -71,7 +71,7 @@ def test_train_writes_a_run_split_over_two_devices_refuses_to_overwrite_and_resu
 
 
 def test_training_success_rates_pool_episodes(tmp_path):
-    from marlmpc.mappo.commands import training_success_rates
+    from marlmpc.cli.training import training_success_rates
 
     rows = [(0.0, 0), (0.5, 4), (1.0, 1), (0.25, 8), (0.0, 2)]  # (success_rate, episodes)
     csv = tmp_path / "metrics.csv"
@@ -85,7 +85,7 @@ def test_training_success_rates_pool_episodes(tmp_path):
 
 
 def test_mpc_cost_of_the_quickstart_reaches_each_agents_actor_and_bad_groups_are_named():
-    from marlmpc.mappo.commands import QUICKSTART, QUICKSTART_PRESET
+    from marlmpc.cli.training import QUICKSTART, QUICKSTART_PRESET
     from marlmpc.mappo.learners import Learners
     from marlmpc.mappo.presets import load_preset
     from marlmpc.mappo.run import make_env
@@ -114,13 +114,12 @@ def test_a_named_preset_trains_its_own_settings(monkeypatch, preset):
     ``train landing_mlp`` trained TrainConfig's defaults under an empty name."""
     import tyro
 
-    from marlmpc import cli
-    from marlmpc.mappo import commands
+    from marlmpc.cli import commands, training
     from marlmpc.mappo.presets import load_preset
 
     got = {}
-    monkeypatch.setattr(commands, "train_command", lambda config, *a: got.setdefault("c", config))
+    monkeypatch.setattr(training, "train_command", lambda config, *a: got.setdefault("c", config))
     with pytest.raises(SystemExit):
-        tyro.cli(cli._train_command(), args=[preset, "--seed", "3"])
+        tyro.cli(commands.train_command(), args=[preset, "--seed", "3"])
     want = load_preset(preset, {"seed": 3})
     assert got["c"] == want and got["c"].name == preset

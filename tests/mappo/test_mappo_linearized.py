@@ -60,7 +60,7 @@ def test_linearized_training_logs_the_linearization_error():
 
 
 def test_progress_warns_once_when_the_linearization_error_stays_large(capsys):
-    from marlmpc.mappo.commands import LIN_ERR_STREAK, LIN_ERR_WARN, ProgressBar
+    from marlmpc.cli.training import LIN_ERR_STREAK, LIN_ERR_WARN, ProgressBar
     from marlmpc.mappo.presets import load_preset
 
     row = {"world_steps_per_s": 1.0, "success_rate": 0.0, "level": 1.0, "episode_return": 0.0}

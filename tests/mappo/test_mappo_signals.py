@@ -138,8 +138,7 @@ def test_a_completed_run_writes_each_iteration_once(tmp_path):
 _SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
-from marlmpc.cli import _quiet_third_party, main
-_quiet_third_party()  # what main() does first, here before registering the toy env
+from marlmpc.cli import main  # importing marlmpc installs its third-party filter
 from toy_env import ToyEnv
 from marlmpc.envs import register
 register("toy")(ToyEnv)
@@ -149,7 +148,7 @@ main(sys.argv[1:])
 
 def _start(tmp_path, *args):
     """``marlmpc`` in a subprocess, with the toy env registered (it compiles in seconds)."""
-    env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(Path(__file__).parents[1] / ".cache/jax")}
+    env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(Path(__file__).parents[2] / ".cache/jax")}
     code = _SCRIPT.format(tests=str(Path(__file__).parent))
     return subprocess.Popen(
         [sys.executable, "-c", code, *args],

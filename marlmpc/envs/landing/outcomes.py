@@ -1,0 +1,163 @@
+"""What a landing evaluation episode is summarized by, its result table (the paper's
+Table 5), and the bodies that figures and videos draw (the task's ``TaskOutcomes``,
+``task.py``).
+
+Landed / crashed / out of bounds / timeout, the crashes by cause
+(``marlmpc.envs.landing.events.CRASH_CAUSES``) and the drone's offset from the pad centre
+at the end of the episode (Delta x, Delta y, d: mean and std).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax.numpy as jnp
+import numpy as np
+
+from marlmpc.envs import drone_world as dw
+from marlmpc.envs.landing.events import CRASH_CAUSES
+
+# Columns of the landing env's critic state (marlmpc.envs.landing.observations).
+_LANDING_DXY = slice(19, 21)
+_LANDING_D = 22
+
+
+def landing_summary(env: Any, infos: dict) -> tuple[dict, dict]:
+    """Per-step (sums, finals) of the landing task: events and the final pad offset."""
+    del env
+    ev, final = infos["events"], infos["final_global_state"]
+    finals = {
+        "landed": ev["landed"],
+        "crashed": ev["crashed"],
+        "out_of_bounds": ev["out_of_bounds"],
+        "timeout": infos["truncated"],
+        "length": infos["episode_length"],
+        "dx": final[:, _LANDING_DXY][:, 0],
+        "dy": final[:, _LANDING_DXY][:, 1],
+        "d": final[:, _LANDING_D],
+        "crash_causes": ev["crash_causes"],
+    }
+    return {"rover_at_edge_steps": ev["rover_at_edge"].astype(jnp.int32)}, finals
+
+
+def primary_cause(mask: int) -> str | None:
+    """The first cause in ``CRASH_CAUSES`` order set in a crash's bit ``mask`` (None if 0)."""
+    for i, name in enumerate(CRASH_CAUSES):
+        if mask >> i & 1:
+            return name
+    return None
+
+
+def _spread(finals: dict, where: np.ndarray) -> dict[str, dict[str, float]] | None:
+    """{dx, dy, d: {mean, std}} (m) over the trials selected by ``where``; None if none."""
+    if not np.any(where):
+        return None
+    return {
+        k: {"mean": float(np.mean(finals[k][where])), "std": float(np.std(finals[k][where]))}
+        for k in ("dx", "dy", "d")
+    }
+
+
+def landing_table(sums: dict, finals: dict) -> dict[str, Any]:
+    """Landing rate, crashes by cause, pad offsets and per-trial rows (Table 5) from numpy
+    (W,) arrays. ``crash_causes`` counts each crash once, by its primary cause;
+    ``crash_criteria`` counts every cause a crash had (a crash can fail several);
+    ``sums`` (the rover's steps at the edge of its area) are not in the table."""
+    del sums
+    n = len(finals["landed"])
+    result = np.where(
+        finals["landed"],
+        "Success",
+        np.where(
+            finals["crashed"],
+            "Crash",
+            np.where(finals["out_of_bounds"], "Out of bounds", "Timeout"),
+        ),
+    )
+    masks = np.asarray(finals["crash_causes"]).astype(int)
+    crashed = np.asarray(finals["crashed"], bool)
+    causes = [primary_cause(int(m)) if c else None for m, c in zip(masks, crashed, strict=True)]
+    trials = [
+        {
+            "trial": i + 1,
+            "result": str(result[i]),
+            "cause": causes[i],
+            "dx": float(finals["dx"][i]),
+            "dy": float(finals["dy"][i]),
+            "d": float(finals["d"][i]),
+        }
+        for i in range(n)
+    ]
+    landed_at = np.asarray(finals["landed"], bool)
+    landed = int(np.sum(landed_at))
+    return {
+        "episodes": n,
+        "landed": landed,
+        "landing_rate": landed / n,
+        "crashed": int(np.sum(crashed)),
+        "out_of_bounds": int(np.sum(finals["out_of_bounds"])),
+        "timeout": int(np.sum(finals["timeout"])),
+        "crash_causes": {k: causes.count(k) for k in CRASH_CAUSES},
+        "crash_criteria": {
+            k: int(np.sum(crashed & (masks >> i & 1).astype(bool)))
+            for i, k in enumerate(CRASH_CAUSES)
+        },
+        "mean_error": float(np.mean(finals["d"])),
+        "mean_error_landed": float(np.mean(finals["d"][landed_at])) if landed else None,
+        "offsets": _spread(finals, np.ones(n, bool)),
+        "offsets_landed": _spread(finals, landed_at),
+        "trials": trials,
+    }
+
+
+def format_landing_table(title: str, table: dict, max_rows: int = 5) -> str:
+    """The paper's Table 5 block as Markdown: a header line, then Trial | Result | dx | dy | d."""
+    n, landed = table["episodes"], table["landed"]
+    head = (
+        f"**{title}** (Success Rate: {landed}/{n}, {100 * table['landing_rate']:.0f}%,"
+        f" Mean Error: {table['mean_error']:.3f} m)"
+    )
+    lines = [head, ""]
+    for label, key in (("all trials", "offsets"), ("landed", "offsets_landed")):
+        spread = table.get(key)
+        if spread:
+            cells = ", ".join(
+                f"{name} {spread[k]['mean']:.3f} ± {spread[k]['std']:.3f}"
+                for name, k in (("Δx", "dx"), ("Δy", "dy"), ("d", "d"))
+            )
+            lines.append(f"- Offset at the end, {label} (mean ± std, m): {cells}")
+    causes = {k: v for k, v in table.get("crash_causes", {}).items() if v}
+    if causes:
+        named = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in causes.items())
+        lines.append(f"- Crashes by primary cause: {named}")
+    if len(lines) > 2:
+        lines.append("")
+    lines += ["| Trial | Result | Δx [m] | Δy [m] | d [m] |", "|---|---|---|---|---|"]
+    for row in table["trials"][:max_rows]:
+        result = row["result"] + (
+            f" ({row['cause'].replace('_', ' ')})" if row.get("cause") else ""
+        )
+        lines.append(
+            f"| T{row['trial']} | {result} | {row['dx']:.3f} | {row['dy']:.3f} | {row['d']:.3f} |"
+        )
+    if n > max_rows:
+        lines.append(f"| … | {n - max_rows} more trials in the JSON | | | |")
+    return "\n".join(lines)
+
+
+def positions(state: Any) -> Any:
+    """(W, 2, 3) world positions [m] of the drone and the rover (on the floor, z = 0)."""
+    pos = dw.position(state.sim)[:, 0]
+    floor = jnp.zeros(pos.shape[:1] + (1,), pos.dtype)
+    return jnp.stack([pos, jnp.concatenate([state.rover.pos, floor], -1)], axis=1)
+
+
+def poses(state: Any) -> Any:
+    """(W, 2, 7) [position m, quaternion x y z w] of the drone and the rover (on the floor,
+    z = 0; its heading as a yaw quaternion)."""
+    drone = jnp.concatenate([dw.position(state.sim), state.sim.states.quat], axis=-1)[:, 0]
+    half = state.rover.heading / 2
+    zeros = jnp.zeros_like(half)
+    quat = jnp.stack([zeros, zeros, jnp.sin(half), jnp.cos(half)], -1)
+    rover = jnp.concatenate([state.rover.pos, zeros[:, None], quat], -1)
+    return jnp.stack([drone, rover], axis=1)

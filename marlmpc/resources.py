@@ -8,7 +8,7 @@ one write to the working folder (``output_dir``), never into the package.
 
 from __future__ import annotations
 
-import importlib.resources
+import importlib.util
 from pathlib import Path
 
 _CHECKOUT = Path(__file__).resolve().parents[1]
@@ -18,7 +18,11 @@ def _folder(checkout_name: str, package: str) -> Path:
     local = _CHECKOUT / checkout_name
     if local.is_dir() and (_CHECKOUT / "pyproject.toml").is_file():
         return local
-    return Path(str(importlib.resources.files(package)))
+    # Data-only folders install as namespace packages: their one search location.
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
+        raise FileNotFoundError(f"marlmpc is installed without its {checkout_name}/ ({package})")
+    return Path(next(iter(spec.submodule_search_locations)))
 
 
 def preset_dir() -> Path:

@@ -14,6 +14,8 @@ from typing import Literal
 
 import tyro.conf
 
+from marlmpc.cli.fly import fly
+
 
 def commands() -> dict[str, Callable[..., object]]:
     """Subcommand name -> function, without ``train`` and ``bench``, which have subcommands
@@ -27,6 +29,7 @@ def commands() -> dict[str, Callable[..., object]]:
         "render": render,
         "report": report,
         "export": export,
+        "fly": fly,
     }
 
 

@@ -12,6 +12,7 @@ The statistics are not trained by the optimizer: MAPPO merges each rollout into 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import jax
@@ -37,8 +38,14 @@ def group_name(agents: tuple[str, ...]) -> str:
     return "+".join(agents)
 
 
-def make_actor(config: ActorConfig, spec: AgentSpec):
-    """The actor of one agent (MLPActor or MPCActor) built from its AgentSpec."""
+def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSpec] | None = None):
+    """The actor of one agent (MLPActor or MPCActor) built from its AgentSpec.
+
+    An MPC actor drives the agent's own model (``spec.custom_mpc``) if it has one, else
+    the published model ``spec.mpc_cost or spec.mpc_model``. ``env_specs`` are the specs of
+    every agent of the env: each group named in ``config.mpc_cost`` must belong to one of
+    their cost tables (None: ``spec``'s alone).
+    """
     if config.kind == "mlp" and config.mpc_delay_steps:
         raise ValueError("actor.mpc_delay_steps is a setting of MPC actors; an MLP has no model")
     if config.kind == "mpc" and config.mlp_mean != "linear":
@@ -64,10 +71,15 @@ def make_actor(config: ActorConfig, spec: AgentSpec):
     if config.kind == "mpc":
         from marlmpc.policies.mpc_actor import make_mpc_actor
 
-        _check_cost_groups(config.mpc_cost)
-        return make_mpc_actor(
+        _check_cost_groups(config.mpc_cost, (spec,) if env_specs is None else tuple(env_specs))
+        if spec.custom_mpc is not None and spec.mpc_cost is not None:
+            raise ValueError(
+                f"AgentSpec sets both custom_mpc ({spec.custom_mpc.name}) and mpc_cost"
+                f" ({spec.mpc_cost!r}); a custom model carries its own cost table"
+            )
+        actor = make_mpc_actor(
             spec.obs_dim,
-            spec.mpc_cost or spec.mpc_model,
+            spec.custom_mpc or spec.mpc_cost or spec.mpc_model,
             spec.action_low,
             spec.action_high,
             hidden=tuple(config.hidden),
@@ -79,14 +91,28 @@ def make_actor(config: ActorConfig, spec: AgentSpec):
             cost_overrides=config.mpc_cost,
             delay_steps=config.mpc_delay_steps,
         )
+        if actor.ocp.nx != spec.mpc_state_dim:
+            raise ValueError(
+                f"the agent's MPC state has {spec.mpc_state_dim} components"
+                f" (AgentSpec.mpc_state_dim), its MPC model {actor.ocp.nx} states"
+            )
+        return actor
     raise ValueError(f"actor.kind must be 'mlp' or 'mpc', got {config.kind!r}")
 
 
-def _check_cost_groups(overrides: dict | None) -> None:
-    """Raise naming any group of ``actor.mpc_cost`` that no MPC model has."""
+def _check_cost_groups(overrides: dict | None, specs: tuple[AgentSpec, ...]) -> None:
+    """Raise naming any group of ``actor.mpc_cost`` that no cost table of ``specs`` has.
+
+    An agent with its own model (``custom_mpc``) knows its table's groups; one with a
+    published model knows every published group (one preset serves agents of both
+    published models).
+    """
     from marlmpc.policies.mpc_actor import COST_GROUPS
 
-    known = {g for groups in COST_GROUPS.values() for g in groups}
+    published = {g for groups in COST_GROUPS.values() for g in groups}
+    known: set[str] = set()
+    for s in specs:
+        known |= published if s.custom_mpc is None else set(s.custom_mpc.costs)
     unknown = sorted(set(overrides or {}) - known)
     if unknown:
         raise ValueError(f"actor.mpc_cost: unknown groups {unknown}; known: {sorted(known)}")
@@ -123,7 +149,7 @@ class Learners:
             specs = {env.specs[a] for a in g}
             if len(specs) != 1:
                 raise ValueError(f"agents {g} share a policy but have different AgentSpecs")
-            actors[group_name(g)] = make_actor(actor, env.specs[g[0]])
+            actors[group_name(g)] = make_actor(actor, env.specs[g[0]], env.specs.values())
             critics[group_name(g)] = Critic(env.state_dim + len(g), tuple(critic.hidden))
         return cls(groups, actors, critics, env.state_dim, normalize_inputs, linearized)
 

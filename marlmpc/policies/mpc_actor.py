@@ -3,7 +3,9 @@
 The network's outputs become the MPC's least-squares cost (``marlmpc.mpc.LSCost``) through
 the model's :class:`~marlmpc.policies.mpc_cost.CostParameterization` (weights, references,
 stage-wise or shared, initial values; the published ones are
-``marlmpc.policies.mpc_cost.DEFAULT_COSTS``).
+``marlmpc.policies.mpc_cost.DEFAULT_COSTS``). A robot of one's own is an
+:class:`~marlmpc.policies.mpc_model.MPCModel` (its MPC problem and cost table), passed to
+:func:`make_mpc_actor` in place of a published name.
 
 The MPC's first control u0 (physical units) is normalized to [-1, 1] with the agent's
 action bounds and is the mean of a Gaussian with a learned state-independent log-std.
@@ -26,7 +28,6 @@ iterate, which stays inside the input box (interior point), normalized and clipp
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,16 +36,12 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from marlmpc.mpc import OCP, LSCost, SolverSettings, quadrotor_ocp, rover_ocp, solve
 from marlmpc.mpc.condense import rk4_step
+from marlmpc.mpc.ocp import OCP, LSCost, SolverSettings
+from marlmpc.mpc.solve import solve
 from marlmpc.policies.actors import ActorOutput
-from marlmpc.policies.mpc_cost import (
-    DEFAULT_COSTS,
-    CostLayout,
-    CostParameterization,
-    build_layout,
-    with_overrides,
-)
+from marlmpc.policies.mpc_cost import DEFAULT_COSTS, CostLayout, build_layout, with_overrides
+from marlmpc.policies.mpc_model import MPCModel, published_model
 from marlmpc.policies.networks import mlp_apply, mlp_init
 
 
@@ -74,7 +71,6 @@ COST_GROUPS = {
     model: {name: g.components for name, g in DEFAULT_COSTS[model].items()}
     for model in ("quadrotor", "rover")
 }
-_MODEL_OF_COST = {"quadrotor": "quadrotor", "quadrotor_shared": "quadrotor", "rover": "rover"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,7 +248,7 @@ class MPCActor:
 
 def make_mpc_actor(
     obs_dim: int,
-    cost: str,
+    cost: str | MPCModel,
     action_low,
     action_high,
     hidden: tuple[int, ...] = (256, 256),
@@ -264,34 +260,33 @@ def make_mpc_actor(
     cost_overrides: dict[str, dict[str, Any]] | None = None,
     delay_steps: int = 0,
 ) -> MPCActor:
-    """MPC actor with the named published cost parameterization and the agent's action box.
+    """MPC actor of a robot's MPC model and cost table, with the agent's action box.
 
     Args:
-        cost: a key of ``DEFAULT_COSTS`` ("quadrotor", "quadrotor_shared", "rover"); it
-            also picks the MPC model.
+        obs_dim: length of the agent's observation.
+        cost: a key of ``DEFAULT_COSTS`` ("quadrotor", "quadrotor_shared", "rover"), which
+            also picks the published MPC model, or an ``MPCModel``: one's own robot (its
+            ``ocp(horizon, dt)`` and cost-group table).
         action_low, action_high: (nu,) physical action bounds; the MPC's input box.
         log_std_init: one initial log-std for every action, or one per action.
+        horizon: N, MPC stages; dt: RK4 step of the MPC model in s.
+        drone_mass: mass in kg of the published quadrotor model (other models ignore it).
+        iterations: interior-point iterations (None: the solver's default).
         cost_overrides: {group: {field: value}} changes of ``CostGroup`` fields (see
             ``marlmpc.policies.mpc_cost.with_overrides``); groups the model lacks are
             skipped.
         delay_steps: latency k in control steps to compensate (``MPCActor.delay_steps``).
+
+    Raises:
+        ValueError: an unknown cost name; action bounds that are not (nu,); dynamics that do
+            not return (nx,); cost groups that do not cover [x, u] once each (or name a
+            component outside it) or mix kinds a reference cannot take.
     """
-    if cost not in DEFAULT_COSTS:
-        raise ValueError(f"no MPC cost {cost!r}; known: {', '.join(DEFAULT_COSTS)}")
-    model = _MODEL_OF_COST[cost]
-    if model == "quadrotor":
-        ocp = quadrotor_ocp(horizon=horizon, dt=dt, mass=drone_mass)
-    else:
-        ocp = rover_ocp(horizon=horizon, dt=dt)
-    low = np.asarray(action_low, np.float64)
-    high = np.asarray(action_high, np.float64)
-    if low.shape != (ocp.nu,) or high.shape != (ocp.nu,):
-        raise ValueError(f"{model} MPC has {ocp.nu} controls, action bounds have {low.shape}")
+    model = cost if isinstance(cost, MPCModel) else published_model(cost, drone_mass)
     # The MPC's input box is the agent's action range, so u0 maps into [-1, 1].
-    ocp = dataclasses.replace(ocp, u_lower=low, u_upper=high)
-    groups: CostParameterization = with_overrides(
-        DEFAULT_COSTS[cost], cost_overrides, f"{cost} MPC cost"
-    )
+    ocp = model.build(horizon, dt, action_low, action_high)
+    low, high = ocp.u_lower, ocp.u_upper
+    groups = with_overrides(model.costs, cost_overrides, f"{model.name} MPC cost")
     layout = build_layout(groups, ocp.nx, ocp.nu, ocp.horizon, low, high)
     log_std = tuple(float(v) for v in np.broadcast_to(np.asarray(log_std_init, float), (ocp.nu,)))
     settings = SolverSettings() if iterations is None else SolverSettings(iterations=iterations)

@@ -219,10 +219,18 @@ def build_layout(
     """Output layout of ``cost`` for an MPC with nx states, nu controls, horizon N.
 
     Raises:
-        ValueError: the groups do not cover every component of [x, u] exactly once, a "box"
-            group holds states, or a relative group holds controls.
+        ValueError: a group names a component outside [x, u], the groups do not cover every
+            component of [x, u] exactly once, a "box" group holds states, or a relative group
+            holds controls.
     """
     ny = nx + nu
+    for gname, g in cost.items():
+        outside = [c for c in g.components if not 0 <= c < ny]
+        if outside:
+            raise ValueError(
+                f"cost group {gname!r} has components {outside} outside y = [x, u] of"
+                f" {nx} states and {nu} controls (indices 0..{ny - 1})"
+            )
     seen = sorted(c for g in cost.values() for c in g.components)
     if seen != list(range(ny)):
         raise ValueError(

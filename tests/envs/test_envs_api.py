@@ -42,7 +42,8 @@ def test_static_description(built):
         assert spec.obs_dim == env.obs_dim[a] and spec.act_dim == env.act_dim[a]
         assert len(spec.action_low) == len(spec.action_high) == spec.act_dim
         assert all(lo < hi for lo, hi in zip(spec.action_low, spec.action_high, strict=True))
-        assert spec.mpc_model in ("quadrotor", "rover") and spec.mpc_state_dim > 0
+        assert spec.mpc_model in ("quadrotor", "rover") or spec.custom_mpc is not None
+        assert spec.mpc_state_dim > 0
     assert env.n_levels >= 1 and 0.0 < env.success_threshold <= 1.0
     assert env.state_dim > 0
 

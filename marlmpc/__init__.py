@@ -10,7 +10,14 @@ that needs them is imported or a front-door function is called. Importing it ins
 ``marlmpc.quiet``'s filter of two third-party messages (standard library only).
 """
 
+import os as _os
+
 from marlmpc import quiet as _quiet
+
+# crazyflow refuses to import once scipy is loaded without SCIPY_ARRAY_API=1 (and sets it
+# itself); the MPC layer loads scipy through JAX without crazyflow, so that an env built
+# after an MPC solve would fail. Set here, before either can be imported through marlmpc.
+_os.environ.setdefault("SCIPY_ARRAY_API", "1")
 
 __version__ = "0.1.0"
 

@@ -55,8 +55,10 @@ def load_preset_file(path: Path, changes: dict[str, Any] | None = None) -> Train
     """TrainConfig of one's own preset file (named after the file unless it sets ``name``).
 
     Raises:
-        FileNotFoundError: no such file; ValueError / TypeError: not a YAML mapping, or
-        an unknown field (the message names it).
+        FileNotFoundError: no such file.
+        ValueError: not valid YAML.
+        TypeError: not a YAML mapping.
+        KeyError: an unknown field (the message names it).
     """
     path = Path(path)
     if not path.is_file():

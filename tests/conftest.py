@@ -6,8 +6,8 @@ as subprocesses.
 
 Why the last: CI starts from a clean clone, so every program is compiled cold, and most tests
 spend most of their time in XLA's compiler: two MPC tests took 634 s cold, 101 s warm, and
-344 s cold with the optimizations off; the whole suite 2,834 s, then 2,377 s (2026-12-17,
-2 workers; per test: docs/results/test_durations.txt). Tests that mostly
+344 s cold with the optimizations off; the whole suite 2,834 s, then 2,377 s (2 workers;
+per test: docs/results/test_durations.txt). Tests that mostly
 run compiled code (a training, policy evaluations) can be slower; the suite is faster, and
 the same tests pass with the flag on or off. A test marked ``optimized`` (one that mostly
 runs compiled code, such as a training) compiles with the optimizations on.

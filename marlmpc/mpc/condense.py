@@ -1,8 +1,9 @@
 """RK4 discretization and the condensed (single-shooting) problem of one OCP instance.
 
 Everything here acts on one problem (no batch axis) and is vmapped by the callers. The
-decision variable is the scaled control vector v (n = N nu,), with U = center + half * v,
-so the input box becomes -1 <= v <= 1 for every entry.
+decision variable is the scaled vector v (n = N (nu + ns),): the controls, U = center +
+half * v[:N nu], then the soft constraints' slacks, t = soft_max (v[N nu:] + 1) / 2, so the
+input box and the slack bounds 0 <= t <= soft_max become -1 <= v <= 1 for every entry.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ class Params:
         W: (N, ny) stage weights.
         yref_N: (nx,) terminal reference.
         W_N: (nx,) terminal weights.
+        hp: (n_soft_params,) parameters of the soft constraints, or None without them.
     """
 
     x0: jax.Array
@@ -32,6 +34,7 @@ class Params:
     W: jax.Array
     yref_N: jax.Array
     W_N: jax.Array
+    hp: jax.Array | None = None
 
 
 def rk4_step(ocp: OCP, x: jax.Array, u: jax.Array) -> jax.Array:
@@ -62,7 +65,18 @@ def scaling(ocp: OCP, dtype) -> tuple[jax.Array, jax.Array]:
 def controls(ocp: OCP, v: jax.Array) -> jax.Array:
     """Controls (N, nu) from the scaled vector v (n,)."""
     center, half = scaling(ocp, v.dtype)
-    return (center + half * v).reshape(ocp.horizon, ocp.nu)
+    return (center + half * v[: ocp.n_controls]).reshape(ocp.horizon, ocp.nu)
+
+
+def slacks(ocp: OCP, v: jax.Array) -> jax.Array:
+    """Slacks t (N, ns) of the soft constraints from the scaled vector v (n,)."""
+    t = 0.5 * ocp.soft_max * (v[ocp.n_controls :] + 1.0)
+    return t.reshape(ocp.horizon, ocp.n_soft)
+
+
+def slack_init(ocp: OCP, batch: int, dtype) -> jax.Array:
+    """Scaled starting slacks (batch, N ns): t at 5 % of ``soft_max``."""
+    return jnp.full((batch, ocp.n_vars - ocp.n_controls), -0.9, dtype)
 
 
 def _linear_rows(ocp: OCP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -88,11 +102,15 @@ def n_general(ocp: OCP) -> int:
         if len(probe.shape) != 1:
             raise ValueError(f"h(x, u) must return a vector (nh,), got shape {probe.shape}")
         nh = probe.shape[0]
-    return ocp.horizon * (nlin + nh)
+    return ocp.horizon * (nlin + nh + ocp.n_soft)
 
 
-def general_constraints(ocp: OCP, xs: jax.Array, u: jax.Array) -> jax.Array:
-    """General inequality values (m,), feasible where <= 0, from xs (N+1, nx), u (N, nu)."""
+def general_constraints(
+    ocp: OCP, xs: jax.Array, u: jax.Array, t: jax.Array | None = None, hp: jax.Array | None = None
+) -> jax.Array:
+    """General inequality values (m,), feasible where <= 0, from xs (N+1, nx), u (N, nu),
+    the slacks t (N, ns) and parameters hp (n_soft_params,) of the soft rows; the rows of a
+    stage are its linear ones, then h, then the soft ones minus their slacks."""
     a, b, c, _ = _linear_rows(ocp)
     dt = u.dtype
     parts = []
@@ -101,6 +119,10 @@ def general_constraints(ocp: OCP, xs: jax.Array, u: jax.Array) -> jax.Array:
         parts.append(lin)
     if ocp.h is not None:
         parts.append(jax.vmap(ocp.h)(xs[:-1], u))
+    if ocp.soft is not None:
+        stages = jnp.arange(ocp.horizon, dtype=jnp.int32)
+        soft = jax.vmap(ocp.soft, in_axes=(0, 0, 0, None, 0))(xs[:-1], xs[1:], u, hp, stages)
+        parts.append(soft.astype(dt) - t)
     if not parts:
         return jnp.zeros((0,), dt)
     return jnp.concatenate(parts, axis=1).reshape(-1)
@@ -109,7 +131,7 @@ def general_constraints(ocp: OCP, xs: jax.Array, u: jax.Array) -> jax.Array:
 def constant_jacobian(ocp: OCP) -> np.ndarray | None:
     """(m, n) Jacobian of the general constraints in v when they are linear in u alone."""
     a, b, _, _ = _linear_rows(ocp)
-    if ocp.h is not None or (a.size and np.any(a != 0)):
+    if ocp.h is not None or ocp.soft is not None or (a.size and np.any(a != 0)):
         return None
     half = np.tile(0.5 * (ocp.u_upper - ocp.u_lower), ocp.horizon)
     n_lin = b.shape[0]
@@ -119,11 +141,13 @@ def constant_jacobian(ocp: OCP) -> np.ndarray | None:
     return jac * half[None, :]
 
 
-def _cost(xs: jax.Array, u: jax.Array, p: Params) -> jax.Array:
-    """Least-squares cost (scalar) of states xs (N+1, nx) and controls u (N, nu)."""
+def _cost(ocp: OCP, xs: jax.Array, u: jax.Array, t: jax.Array, p: Params) -> jax.Array:
+    """Least-squares cost of states xs (N+1, nx) and controls u (N, nu) plus the soft
+    constraints' penalty on their slacks t (N, ns) (scalar)."""
     y = jnp.concatenate([xs[:-1], u], axis=1)
     stage = 0.5 * jnp.sum(p.W * (y - p.yref) ** 2)
-    return stage + 0.5 * jnp.sum(p.W_N * (xs[-1] - p.yref_N) ** 2)
+    penalty = ocp.soft_penalty * jnp.sum(t) if ocp.soft is not None else 0.0
+    return stage + 0.5 * jnp.sum(p.W_N * (xs[-1] - p.yref_N) ** 2) + penalty
 
 
 def objective_and_constraints(ocp: OCP, v: jax.Array, p: Params) -> tuple[jax.Array, jax.Array]:
@@ -132,9 +156,9 @@ def objective_and_constraints(ocp: OCP, v: jax.Array, p: Params) -> tuple[jax.Ar
     One rollout instead of two halves the program that differentiates both (the exact
     Lagrangian Hessian is the largest part of a solve with a nonlinear h).
     """
-    u = controls(ocp, v)
+    u, t = controls(ocp, v), slacks(ocp, v)
     xs = rollout(ocp, p.x0, u)
-    return _cost(xs, u, p), general_constraints(ocp, xs, u)
+    return _cost(ocp, xs, u, t, p), general_constraints(ocp, xs, u, t, p.hp)
 
 
 def lagrangian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.Array) -> jax.Array:
@@ -144,15 +168,16 @@ def lagrangian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.Array) ->
 
 
 def constraints(ocp: OCP, v: jax.Array, p: Params) -> jax.Array:
-    """General inequality values (m,) at the scaled controls v (n,)."""
+    """General inequality values (m,) at the scaled vector v (n,)."""
     u = controls(ocp, v)
-    return general_constraints(ocp, rollout(ocp, p.x0, u), u)
+    return general_constraints(ocp, rollout(ocp, p.x0, u), u, slacks(ocp, v), p.hp)
 
 
 def gauss_newton(ocp: OCP, v: jax.Array, p: Params):
     """Gauss-Newton model at v: (gradient (n,), Hessian (n, n), constraints g (m,), G (m, n)).
 
-    The gradient is exact; the Hessian drops second derivatives of the dynamics and of h.
+    The gradient is exact; the Hessian drops second derivatives of the dynamics, of h and
+    of the soft rows (the slacks enter linearly: no curvature of their own).
     """
     nx, N = ocp.nx, ocp.horizon
     _, half = scaling(ocp, v.dtype)
@@ -161,7 +186,10 @@ def gauss_newton(ocp: OCP, v: jax.Array, p: Params):
     def outputs(w):
         u = controls(ocp, w)
         xs = rollout(ocp, p.x0, u)
-        g = general_constraints(ocp, xs, u) if jac_g is None else jnp.zeros((0,), w.dtype)
+        if jac_g is None:
+            g = general_constraints(ocp, xs, u, slacks(ocp, w), p.hp)
+        else:
+            g = jnp.zeros((0,), w.dtype)
         return jnp.concatenate([xs[1:].reshape(-1), g])
 
     out, lin = jax.linearize(outputs, v)
@@ -176,8 +204,11 @@ def gauss_newton(ocp: OCP, v: jax.Array, p: Params):
     wu = p.W[:, nx:].reshape(-1) * half**2
     ex = xs_next.reshape(-1) - xr
     eu = (u - p.yref[:, nx:]).reshape(-1)
-    grad = jx.T @ (wx * ex) + p.W[:, nx:].reshape(-1) * eu * half
-    hess = (jx.T * wx) @ jx + jnp.diag(wu)
+    n_soft = v.shape[0] - ocp.n_controls
+    # The slacks: the penalty's constant slope, no curvature.
+    grad_t = jnp.full((n_soft,), ocp.soft_penalty * 0.5 * ocp.soft_max, v.dtype)
+    grad = jx.T @ (wx * ex) + jnp.concatenate([p.W[:, nx:].reshape(-1) * eu * half, grad_t])
+    hess = (jx.T * wx) @ jx + jnp.diag(jnp.concatenate([wu, jnp.zeros((n_soft,), v.dtype)]))
     if jac_g is None:
         g, G = out[n_x:], jac[n_x:]
     else:

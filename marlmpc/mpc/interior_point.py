@@ -8,13 +8,15 @@ z/s to ~1e14 and breaks the factorization (REFERENCE.md, MPC spike). Every array
 an explicit batch axis B.
 
 Constraint layout (M = 2n + m rows, all ``g(v) + s = 0, s >= 0``): v - 1 (n), -1 - v (n),
-then the m general rows of ``condense.general_constraints``.
+then the m general rows of ``condense.general_constraints``; v holds the controls and the
+soft constraints' slacks (``condense``), so the slacks' bounds are box rows.
 
-With nonlinear constraints (``ocp.h``; decided at trace time, so problems without h compile
-to the plain Gauss-Newton method) three things change: the Hessian gets the positive part
-of the curvature Gauss-Newton drops, close to a solution the step uses the exact Lagrangian
-Hessian where that is positive definite, and the slacks of h rows are linearized and
-floored so that the linearization error of h cannot freeze the iterate.
+With nonlinear constraints (``ocp.h`` or ``ocp.soft``; decided at trace time, so problems
+without them compile to the plain Gauss-Newton method) three things change: the Hessian
+gets the positive part of the curvature Gauss-Newton drops, close to a solution the step
+uses the exact Lagrangian Hessian where that is positive definite, and the slacks of h rows
+(and soft rows) are linearized and floored so that the linearization error of h cannot
+freeze the iterate.
 """
 
 from __future__ import annotations
@@ -157,13 +159,16 @@ def _max_step(x: jax.Array, dx: jax.Array) -> jax.Array:
 
 
 def nonlinear_rows(ocp: OCP) -> np.ndarray | None:
-    """(M,) bool mask of the rows of h in the constraint layout, or None without h."""
-    if ocp.h is None:
+    """(M,) bool mask of the rows of h and of the soft constraints in the constraint
+    layout, or None without either."""
+    if ocp.h is None and ocp.soft is None:
         return None
-    nh = jax.eval_shape(ocp.h, jnp.zeros(ocp.nx), jnp.zeros(ocp.nu)).shape[0]
+    nh = (
+        0 if ocp.h is None else jax.eval_shape(ocp.h, jnp.zeros(ocp.nx), jnp.zeros(ocp.nu)).shape[0]
+    )
     per_stage = condense.n_general(ocp) // ocp.horizon
-    stage = np.arange(per_stage) >= per_stage - nh
-    return np.concatenate([np.zeros(2 * ocp.n_controls, bool), np.tile(stage, ocp.horizon)])
+    stage = np.arange(per_stage) >= per_stage - nh - ocp.n_soft
+    return np.concatenate([np.zeros(2 * ocp.n_vars, bool), np.tile(stage, ocp.horizon)])
 
 
 def newton_step(q, H, g, rows: _Rows, s, z, dtype, nonlinear: np.ndarray | None = None, exact=None):

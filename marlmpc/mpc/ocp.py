@@ -2,16 +2,22 @@
 
 The optimal control problem over the horizon N with controls u_0..u_{N-1} is
 
-    min  0.5 sum_{k<N} ||y_k - yref_k||^2_{W_k} + 0.5 ||x_N - yref_N||^2_{W_N}
+    min  0.5 sum_{k<N} ||y_k - yref_k||^2_{W_k} + 0.5 ||x_N - yref_N||^2_{W_N} + rho sum t
     s.t. x_{k+1} = RK4(f, x_k, u_k, dt),  x_0 given,
-         u_lower <= u_k <= u_upper,  lg <= C x_k + D u_k <= ug,  h(x_k, u_k) <= 0  (k < N),
+         u_lower <= u_k <= u_upper,  lg <= C x_k + D u_k <= ug,  h(x_k, u_k) <= 0,
+         soft(x_k, x_{k+1}, u_k, p, k) <= t_k,  0 <= t_k <= soft_max  (k < N),
 
-with y_k = [x_k, u_k] and diagonal weights.
+with y_k = [x_k, u_k] and diagonal weights. ``h`` are hard constraints; ``soft`` are soft
+constraints with per-problem parameters p (an obstacle, a teammate, a pad) and slacks t
+under the exact (L1) penalty rho: where the hard problem is feasible and rho exceeds the
+constraints' multipliers its solution is the soft one's with t = 0, and where it is not,
+the soft problem still has a solution, with the least penalized violation.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 
 import jax
@@ -20,6 +26,8 @@ import numpy as np
 from flax import struct
 
 Dynamics = Callable[[jax.Array, jax.Array], jax.Array]
+
+_STAGE = jax.ShapeDtypeStruct((), jnp.int32)  # the stage index a soft constraint is given
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -39,6 +47,21 @@ class OCP:
         lg: (ng,) lower bounds of C x + D u (entries may be -inf), or None.
         ug: (ng,) upper bounds of C x + D u (entries may be +inf), or None.
         h: nonlinear constraints h(x (nx,), u (nu,)) -> (nh,), feasible where <= 0, or None.
+        soft: soft constraints soft(x_k (nx,), x_{k+1} (nx,), u_k (nu,), p (n_soft_params,),
+            k (int32 scalar, the stage)) -> (ns,), feasible where <= 0, on every stage
+            k < N, or None. Taking the state after the step lets a row bound the predicted
+            states x_1..x_N, taking both lets it state a discrete-time barrier condition
+            h(x_{k+1}) >= (1 - gamma) h(x_k), and the stage lets p describe something that
+            moves over the horizon (a teammate at constant velocity: p_k = p + k dt v).
+        n_soft_params: length of ``soft``'s parameter vector p (``solve``'s
+            ``constraint_params``).
+        soft_penalty: rho > 0, the penalty per unit of slack (cost units per constraint
+            unit); it must exceed the constraints' multipliers for exactness.
+        soft_max: upper bound of each slack (constraint units): a violation beyond it
+            is not absorbed. It is also the slacks' scale in the solver: near the size of
+            the violations that matter converges fastest (rover barrier rows in m^2: with
+            0.1, 29 of 30 problems converged in a median 12 iterations; with 1.0, 12 of 30
+            within 30 iterations, to the same controls).
     """
 
     dynamics: Dynamics
@@ -53,9 +76,14 @@ class OCP:
     lg: np.ndarray | None = None
     ug: np.ndarray | None = None
     h: Callable[[jax.Array, jax.Array], jax.Array] | None = None
+    soft: Callable[[jax.Array, jax.Array, jax.Array, jax.Array], jax.Array] | None = None
+    n_soft_params: int = 0
+    soft_penalty: float = 100.0
+    soft_max: float = 0.1
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        self._check_soft()
         if self.nx < 1 or self.nu < 1 or self.horizon < 1:
             raise ValueError(
                 f"nx, nu, horizon must be >= 1, got {self.nx}, {self.nu}, {self.horizon}"
@@ -90,10 +118,49 @@ class OCP:
             for name, val in (("C", C), ("D", D), ("lg", lg), ("ug", ug)):
                 set_(self, name, val)
 
+    def _check_soft(self) -> None:
+        """Raise naming the problem with an ill-posed soft-constraint specification."""
+        if self.soft is None:
+            if self.n_soft_params:
+                raise ValueError("n_soft_params is set but the OCP has no soft constraints")
+            return
+        if not callable(self.soft):
+            raise TypeError(f"soft must be callable, got {type(self.soft).__name__}")
+        if self.n_soft_params < 0:
+            raise ValueError(f"n_soft_params must be >= 0, got {self.n_soft_params}")
+        if not (np.isfinite(self.soft_penalty) and self.soft_penalty > 0):
+            raise ValueError(f"soft_penalty must be positive and finite, got {self.soft_penalty}")
+        if not (np.isfinite(self.soft_max) and self.soft_max > 0):
+            raise ValueError(f"soft_max must be positive and finite, got {self.soft_max}")
+        x, u = jnp.zeros(self.nx), jnp.zeros(self.nu)
+        try:
+            out = jax.eval_shape(self.soft, x, x, u, jnp.zeros(self.n_soft_params), _STAGE)
+        except Exception as e:  # the user's function, traced on the documented shapes
+            raise ValueError(
+                f"soft(x ({self.nx},), x_next ({self.nx},), u ({self.nu},), p"
+                f" ({self.n_soft_params},), k) failed: {type(e).__name__}: {e}"
+            ) from e
+        if not hasattr(out, "shape") or len(out.shape) != 1 or out.shape[0] < 1:
+            got = getattr(out, "shape", type(out).__name__)
+            raise ValueError(f"soft must return a vector (ns,) with ns >= 1, got {got}")
+
+    @functools.cached_property
+    def n_soft(self) -> int:
+        """ns, soft rows per stage (0 without soft constraints)."""
+        if self.soft is None:
+            return 0
+        x, u = jnp.zeros(self.nx), jnp.zeros(self.nu)
+        return jax.eval_shape(self.soft, x, x, u, jnp.zeros(self.n_soft_params), _STAGE).shape[0]
+
     @property
     def n_controls(self) -> int:
-        """N * nu, the number of decision variables of the condensed problem."""
+        """N * nu, the number of controls of the condensed problem."""
         return self.horizon * self.nu
+
+    @property
+    def n_vars(self) -> int:
+        """N * (nu + ns): the condensed problem's decision variables, controls then slacks."""
+        return self.horizon * (self.nu + self.n_soft)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,6 +237,8 @@ class Solution:
         converged: (...,) bool, KKT residual below the tolerance.
         kkt_residual: (...,) final scaled KKT residual (no gradient).
         iterations: (...,) int32, iterations taken before the problem converged.
+        soft_violation: (...,) largest slack of the soft constraints (constraint units, no
+            gradient): how far the solution violates them; zeros without soft constraints.
     """
 
     u: jax.Array
@@ -177,3 +246,4 @@ class Solution:
     converged: jax.Array
     kkt_residual: jax.Array
     iterations: jax.Array
+    soft_violation: jax.Array | None = None

@@ -27,7 +27,11 @@ def _solve_fwd(ocp, settings, params, v0):
     )
     v = jnp.clip(it.v, -1.0, 1.0)
     u = jax.vmap(lambda vi: condense.controls(ocp, vi))(v)
-    out = (u, it.kkt, it.done, it.iterations)
+    if ocp.soft is None:
+        violation = jnp.zeros(v.shape[:1], v.dtype)
+    else:
+        violation = jnp.max(jax.vmap(lambda vi: condense.slacks(ocp, vi))(v), axis=(1, 2))
+    out = (u, it.kkt, it.done, it.iterations, violation)
     return out, (params, it.v, it.s, it.z, scale)
 
 
@@ -35,7 +39,9 @@ def _solve_bwd(ocp, settings, res, cotangents):
     params, v, s, z, scale = res
     u_bar = cotangents[0]
     _, half = condense.scaling(ocp, v.dtype)
-    w = u_bar.reshape(v.shape) * half
+    w = u_bar.reshape(v.shape[0], ocp.n_controls) * half
+    # The slacks are not outputs: no cotangent of their own.
+    w = jnp.concatenate([w, jnp.zeros((v.shape[0], v.shape[1] - ocp.n_controls), v.dtype)], 1)
     p_bar = sensitivity.params_cotangent(ocp, settings, params, v, s, z, scale, w)
     return p_bar, jnp.zeros_like(v)
 
@@ -70,6 +76,7 @@ def solve(
     cost: LSCost,
     init: Solution | jax.Array | None = None,
     settings: SolverSettings | None = None,
+    constraint_params: jax.Array | None = None,
 ) -> Solution:
     """Solve the OCP for every problem of a batch; differentiable in ``x0`` and ``cost``.
 
@@ -81,10 +88,13 @@ def solve(
         init: warm start, a Solution or its controls (..., N, nu) (no gradient flows into it);
             None starts from the input references clipped into the box.
         settings: fixed iteration count and tolerances (None: the defaults).
+        constraint_params: batch+(n_soft_params,) or (n_soft_params,) parameters of the
+            OCP's soft constraints (required with them, refused without; no gradient).
 
     Returns:
         A Solution with u (..., N, nu) and x (..., N+1, nx) in the dtype of x0 and cost
-        (float32 or float64); gradients flow through u and x.
+        (float32 or float64); gradients flow through u and x; ``soft_violation`` the
+        largest slack of each problem's soft constraints.
     """
     settings = SolverSettings() if settings is None else settings
     x0 = jnp.asarray(x0)
@@ -109,6 +119,7 @@ def solve(
         W=W.reshape(B, N, ny),
         yref_N=yref_N.reshape(B, nx),
         W_N=W_N.reshape(B, nx),
+        hp=_constraint_params(ocp, constraint_params, batch, dtype),
     )
     center, half = condense.scaling(ocp, dtype)
     if init is None:
@@ -120,7 +131,9 @@ def solve(
             raise ValueError(f"init controls must have shape {batch + (N, nu)}, got {u_init.shape}")
         u_init = jax.lax.stop_gradient(u_init.astype(dtype)).reshape(B, N * nu)
         v0 = jnp.clip((u_init - center) / half, -0.99, 0.99)
-    u, kkt, done, iters = _solve_flat(ocp, settings, params, v0)
+    if ocp.soft is not None:
+        v0 = jnp.concatenate([v0, condense.slack_init(ocp, B, dtype)], axis=1)
+    u, kkt, done, iters, violation = _solve_flat(ocp, settings, params, v0)
     x = jax.vmap(lambda a, b: condense.rollout(ocp, a, b))(params.x0, u)
     return Solution(
         u=u.reshape(batch + (N, nu)),
@@ -128,4 +141,23 @@ def solve(
         converged=done.reshape(batch),
         kkt_residual=jax.lax.stop_gradient(kkt).reshape(batch),
         iterations=iters.reshape(batch),
+        soft_violation=jax.lax.stop_gradient(violation).reshape(batch),
     )
+
+
+def _constraint_params(ocp: OCP, hp, batch: tuple[int, ...], dtype) -> jax.Array | None:
+    """The soft constraints' parameters as (B, n_soft_params), without gradient."""
+    if ocp.soft is None:
+        if hp is not None:
+            raise ValueError("constraint_params given, but the OCP has no soft constraints")
+        return None
+    k = ocp.n_soft_params
+    hp = jnp.zeros((k,), dtype) if hp is None and k == 0 else hp
+    if hp is None:
+        raise ValueError(f"the OCP's soft constraints need constraint_params (..., {k})")
+    hp = jax.lax.stop_gradient(jnp.asarray(hp).astype(dtype))
+    if hp.shape not in (batch + (k,), (k,)):
+        raise ValueError(
+            f"constraint_params must have shape {batch + (k,)} or ({k},), got {hp.shape}"
+        )
+    return jnp.broadcast_to(hp, batch + (k,)).reshape(math.prod(batch), k)

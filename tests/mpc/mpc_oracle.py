@@ -1,7 +1,9 @@
 """CasADi + IPOPT reference ("oracle") for the MPC tests: the identical RK4 single-shooting NLP.
 
 The dynamics are re-written here in CasADi from the same equations and coefficients; the
-parameter vector is p = [x0, yref (N*ny), W (N*ny), yref_N, W_N].
+parameter vector is p = [x0, yref (N*ny), W (N*ny), yref_N, W_N] (then the soft
+constraints' parameters, if any). Soft constraints get explicit slack variables T (N*ns)
+after the controls, bounded to [0, soft_max], with the penalty soft_penalty * sum(T).
 """
 
 from __future__ import annotations
@@ -51,18 +53,21 @@ def quadrotor_f(mass: float = quadrotor.NOMINAL_MASS_KG):
 class Oracle:
     """IPOPT (tol 1e-10, no bound relaxation) on the condensed NLP of an OCP."""
 
-    def __init__(self, ocp, f_cs, h_cs=None):
+    def __init__(self, ocp, f_cs, h_cs=None, soft_cs=None):
         nx, nu, N, dt = ocp.nx, ocp.nu, ocp.horizon, ocp.dt
         ny = nx + nu
+        ns = ocp.n_soft if soft_cs is not None else 0
         self.ocp = ocp
         U = cs.SX.sym("U", N * nu)
-        P = cs.SX.sym("P", nx + 2 * N * ny + 2 * nx)
+        T = cs.SX.sym("T", N * ns)
+        P = cs.SX.sym("P", nx + 2 * N * ny + 2 * nx + (ocp.n_soft_params if ns else 0))
         x = P[:nx]
         yref = cs.reshape(P[nx : nx + N * ny], ny, N)
         W = cs.reshape(P[nx + N * ny : nx + 2 * N * ny], ny, N)
         yref_N = P[nx + 2 * N * ny : 2 * nx + 2 * N * ny]
-        W_N = P[2 * nx + 2 * N * ny :]
-        J = 0
+        W_N = P[2 * nx + 2 * N * ny : 3 * nx + 2 * N * ny]
+        hp = P[3 * nx + 2 * N * ny :]
+        J = ocp.soft_penalty * cs.sum1(T) if ns else 0
         g, lbg, ubg = [], [], []
         for k in range(N):
             u = U[k * nu : (k + 1) * nu]
@@ -81,7 +86,12 @@ class Oracle:
             k2 = f_cs(x + 0.5 * dt * k1, u)
             k3 = f_cs(x + 0.5 * dt * k2, u)
             k4 = f_cs(x + dt * k3, u)
-            x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            x_next = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            if ns:
+                g.append(soft_cs(x, x_next, u, hp, k) - T[k * ns : (k + 1) * ns])
+                lbg += [-np.inf] * ns
+                ubg += [0.0] * ns
+            x = x_next
         J += 0.5 * cs.sum1(W_N * (x - yref_N) ** 2)
         G = cs.vertcat(*g) if g else cs.SX(0, 1)
         opts = {
@@ -91,35 +101,45 @@ class Oracle:
             "ipopt.bound_relax_factor": 0.0,
             "ipopt.max_iter": 500,
         }
-        self.solver = cs.nlpsol("oracle", "ipopt", {"x": U, "p": P, "f": J, "g": G}, opts)
-        self.lbx = np.tile(ocp.u_lower, N)
-        self.ubx = np.tile(ocp.u_upper, N)
+        X = cs.vertcat(U, T)
+        self.solver = cs.nlpsol("oracle", "ipopt", {"x": X, "p": P, "f": J, "g": G}, opts)
+        self.lbx = np.concatenate([np.tile(ocp.u_lower, N), np.zeros(N * ns)])
+        self.ubx = np.concatenate([np.tile(ocp.u_upper, N), np.full(N * ns, ocp.soft_max)])
         self.lbg, self.ubg = np.asarray(lbg), np.asarray(ubg)
-        self.g_fn = cs.Function("g", [U, P], [G])
+        self.g_fn = cs.Function("g", [X, P], [G])
+        self.n_u, self.last_slacks = N * nu, np.zeros(N * ns)
 
     @staticmethod
-    def pack(x0, yref, W, yref_N, W_N) -> np.ndarray:
-        """p from one problem's x0 (nx,), yref/W (N, ny), yref_N/W_N (nx,)."""
-        return np.concatenate([x0, yref.reshape(-1), W.reshape(-1), yref_N, W_N])
+    def pack(x0, yref, W, yref_N, W_N, hp=None) -> np.ndarray:
+        """p from one problem's x0 (nx,), yref/W (N, ny), yref_N/W_N (nx,) and the soft
+        constraints' parameters hp."""
+        parts = [x0, yref.reshape(-1), W.reshape(-1), yref_N, W_N]
+        return np.concatenate(parts + ([] if hp is None else [np.asarray(hp).reshape(-1)]))
 
     def solve(self, p: np.ndarray, u0: np.ndarray | None = None):
-        """(controls (N, nu), success, constraint values (m,), active-set signature (bool))."""
-        x_init = (self.lbx + self.ubx) / 2 if u0 is None else np.asarray(u0).reshape(-1)
+        """(controls (N, nu), success, constraint values (m,), active-set signature (bool));
+        the slacks of the soft constraints are kept in ``last_slacks``."""
+        x_init = (self.lbx + self.ubx) / 2
+        if u0 is not None:
+            x_init[: self.n_u] = np.asarray(u0).reshape(-1)[: self.n_u]
+            x_init[self.n_u :] = self.last_slacks
         r = self.solver(x0=x_init, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         ok = self.solver.stats()["success"]
-        u = np.asarray(r["x"]).reshape(-1)
-        g = np.asarray(self.g_fn(u, p)).reshape(-1)
+        xs = np.asarray(r["x"]).reshape(-1)
+        g = np.asarray(self.g_fn(xs, p)).reshape(-1)
         lam = np.concatenate(
             [np.asarray(r["lam_x"]).reshape(-1), np.asarray(r["lam_g"]).reshape(-1)]
         )
-        slack = np.concatenate([u - self.lbx, self.ubx - u, g - self.lbg, self.ubg - g])
+        slack = np.concatenate([xs - self.lbx, self.ubx - xs, g - self.lbg, self.ubg - g])
         # Dual and primal activity: at degenerate points (a constraint at its bound with a
         # zero multiplier) either one alone misses a change of the active set.
         active = np.concatenate([np.abs(lam) > 1e-7, slack < 1e-9])
-        return u.reshape(self.ocp.horizon, self.ocp.nu), ok, g, active
+        if u0 is None:
+            self.last_slacks = xs[self.n_u :]
+        return xs[: self.n_u].reshape(self.ocp.horizon, self.ocp.nu), ok, g, active
 
     def violation(self, u: np.ndarray, p: np.ndarray) -> float:
-        """Largest bound or constraint violation of controls u (N, nu)."""
+        """Largest bound or constraint violation of controls u (N, nu) (hard constraints)."""
         u = np.asarray(u, np.float64).reshape(-1)
         g = np.asarray(self.g_fn(u, p)).reshape(-1)
         parts = [self.lbx - u, u - self.ubx]
@@ -191,7 +211,7 @@ def finite_difference_error(oracle: Oracle, problems, J: np.ndarray, check_base=
         u_base, _, g, act = oracle.solve(p)
         if check_base is not None:
             check_base(g)
-        for j in range(p.size):
+        for j in range(J.shape[2]):  # the parameters J has columns for
             h = 1e-5 * max(1.0, abs(p[j]))
             pp, pm = p.copy(), p.copy()
             pp[j] += h

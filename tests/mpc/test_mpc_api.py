@@ -53,7 +53,7 @@ def test_warm_start_and_pytree():
     cold = solve(ocp, x0, cost)
     warm = f(x0, cost, cold)
     warm_u = f(x0, cost, cold.u)
-    assert isinstance(warm, Solution) and len(jax.tree.leaves(warm)) == 5
+    assert isinstance(warm, Solution) and len(jax.tree.leaves(warm)) == 6  # with soft_violation
     np.testing.assert_allclose(warm.u, cold.u, atol=1e-4)
     np.testing.assert_allclose(warm_u.u, cold.u, atol=1e-4)
     assert int(jnp.max(warm.iterations)) <= int(jnp.max(cold.iterations))

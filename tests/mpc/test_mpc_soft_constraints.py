@@ -1,0 +1,185 @@
+"""Soft constraints with parameters (``OCP.soft``): a discrete-time barrier keeps the rover
+off a disk whose centre and radius each problem gives; an unreachable bound stays
+feasible with the least penalized violation. Both against IPOPT on the same soft NLP
+(explicit slacks), gradients included."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from mpc_oracle import Oracle, rover_f
+
+from marlmpc.dynamics.mecanum import X3, wheel_matrix
+from marlmpc.dynamics.rover import NU, NX, action_bounds, rover_dynamics
+from marlmpc.mpc import OCP, LSCost, solve
+
+GAMMA = 0.5  # barrier decay per step: h(x_{k+1}) >= (1 - GAMMA) h(x_k)
+
+
+def _barrier(x, p):
+    return jnp.sum((x[:2] - p[:2]) ** 2) - p[2] ** 2
+
+
+def _cbf(x, x_next, u, p, k):
+    """(1,) feasible where <= 0: the disk's barrier decays at most by GAMMA a step."""
+    return jnp.atleast_1d((1 - GAMMA) * _barrier(x, p) - _barrier(x_next, p))
+
+
+def _cbf_cs(x, x_next, u, p, k):
+    h = lambda s: (s[0] - p[0]) ** 2 + (s[1] - p[1]) ** 2 - p[2] ** 2  # noqa: E731
+    return (1 - GAMMA) * h(x) - h(x_next)
+
+
+def _ocp(soft=_cbf, n_params=3, penalty=100.0, soft_max=0.1):
+    low, high = action_bounds()
+    d = wheel_matrix(X3)
+    lim = np.full(4, X3.omega_max)
+    zeros = np.zeros((4, NX))
+    return OCP(
+        rover_dynamics(X3), NX, NU, 0.1, 5, low, high, zeros, d, -lim, lim,
+        soft=soft, n_soft_params=n_params, soft_penalty=penalty, soft_max=soft_max,
+    )  # fmt: skip
+
+
+def _problems(count: int, seed: int):
+    """Drive fast toward a goal behind a disk 0.05-0.15 m off the line of travel (the
+    barrier binds); each problem's own disk centre and radius."""
+    rng = np.random.default_rng(seed)
+    x0 = np.zeros((count, NX))
+    x0[:, 0] = rng.uniform(-0.25, -0.1, count)
+    x0[:, 1] = rng.uniform(0.05, 0.15, count) * rng.choice([-1.0, 1.0], count)
+    x0[:, 3] = rng.uniform(0.3, 0.9, count)
+    ny = NX + NU
+    yref = np.zeros((count, 5, ny))
+    yref[:, :, 0] = 0.8
+    yref[:, :, 1] = x0[:, None, 1]
+    W = np.full((count, 5, ny), 1e-2)
+    W[:, :, :2] = 10.0 ** rng.uniform(0, 2, (count, 5, 2))
+    yref_N = np.zeros((count, NX))
+    yref_N[:, 0] = 0.8
+    yref_N[:, 1] = x0[:, 1]
+    W_N = np.full((count, NX), 1.0)
+    hp = np.stack(
+        [rng.uniform(0.25, 0.35, count), np.zeros(count), rng.uniform(0.2, 0.3, count)], 1
+    )
+    return (x0, yref, W, yref_N, W_N), hp
+
+
+def _solve64(ocp, problems, hp):
+    with jax.enable_x64(True):
+        run = jax.jit(lambda x, c, p: solve(ocp, x, c, constraint_params=p))
+        sol = run(jnp.asarray(problems[0]), LSCost(*map(jnp.asarray, problems[1:])), hp)
+        return jax.tree.map(np.asarray, sol)
+
+
+def test_a_parametric_barrier_matches_ipopt():
+    ocp = _ocp()
+    oracle = Oracle(ocp, rover_f, soft_cs=_cbf_cs)
+    problems, hp = _problems(30, seed=3)
+    sol = _solve64(ocp, problems, hp)
+    binding, worst, slack_error = 0, 0.0, 0.0
+    for i in range(len(hp)):
+        u_ref, ok, g, _ = oracle.solve(Oracle.pack(*[a[i] for a in problems], hp[i]))
+        assert ok
+        barrier_rows = g[4::5]  # per stage: 4 wheel limits, then the soft row
+        binding += int(np.any(np.abs(barrier_rows) < 1e-6))
+        worst = max(worst, np.abs(sol.u[i, 0] - u_ref[0]).max())
+        slack_error = max(slack_error, abs(sol.soft_violation[i] - oracle.last_slacks.max()))
+    assert binding >= 10, f"the barrier binds in only {binding} of 30 problems"
+    assert worst <= 1e-5, f"u0 error {worst:.3g}"
+    assert slack_error <= 1e-6, f"slack error {slack_error:.3g}"
+    assert sol.converged.mean() >= 0.9
+    # Where the barrier can be held (all but a few problems here: IPOPT's slacks are zero
+    # too), the penalty above its multipliers holds it exactly, every predicted step.
+    held = sol.soft_violation <= 1e-6
+    assert held.mean() >= 0.9
+    h = np.sum((sol.x[:, :, :2] - hp[:, None, :2]) ** 2, -1) - hp[:, None, 2] ** 2
+    assert np.all(h[held, 1:] >= (1 - GAMMA) * h[held, :-1] - 1e-6)
+
+
+def _unreachable(x, x_next, u, p, k):
+    """(1,) x_{k+1} at or left of a bound that starts at p[0] and moves 0.1 m left a stage:
+    from rest, 1 m to the left in one step is too far."""
+    return jnp.atleast_1d(x_next[0] - p[0] + 0.1 * k)
+
+
+def test_an_unreachable_bound_is_violated_by_the_least_penalized_amount():
+    ocp = _ocp(_unreachable, 1, penalty=100.0, soft_max=2.0)
+    oracle = Oracle(ocp, rover_f, soft_cs=lambda x, xn, u, p, k: xn[0] - p[0] + 0.1 * k)
+    problems, _ = _problems(6, seed=7)
+    hp = problems[0][:, :1] - 1.0
+    sol = _solve64(ocp, problems, hp)
+    assert np.all(sol.converged)
+    for i in range(6):
+        u_ref, ok, _, _ = oracle.solve(Oracle.pack(*[a[i] for a in problems], hp[i]))
+        assert ok
+        # The forward command decides the violation; the others are tracked with weights
+        # of 1e-2 and left almost free by it (a flat valley: compared loosely).
+        assert np.abs(sol.u[i, :, 0] - u_ref[:, 0]).max() <= 1e-5
+        assert sol.soft_violation[i] == pytest.approx(oracle.last_slacks.max(), abs=1e-6)
+    assert np.all(sol.soft_violation > 0.5)
+
+
+@pytest.mark.slow
+def test_gradients_through_an_active_barrier_match_ipopt_finite_differences():
+    ocp = _ocp()
+    oracle = Oracle(ocp, rover_f, soft_cs=_cbf_cs)
+    problems, hp = _problems(6, seed=5)
+    count = len(hp)
+
+    def u0(x0, hp_i, *cost):
+        return solve(ocp, x0, LSCost(*cost), constraint_params=hp_i).u[..., 0, :]
+
+    with jax.enable_x64(True):
+        args = [jnp.asarray(a, jnp.float64) for a in problems]
+        jac = jax.jit(jax.vmap(jax.jacrev(u0, argnums=(0, 2, 3, 4, 5))))(
+            args[0], jnp.asarray(hp), *args[1:]
+        )
+        J = np.concatenate([np.asarray(j).reshape(count, NU, -1) for j in jac], axis=2)
+
+    worst, compared, skipped = 0.0, 0, 0
+    for i in range(count):
+        p = Oracle.pack(*[a[i] for a in problems])
+        full = lambda q, i=i: np.concatenate([q, hp[i]])  # noqa: E731
+        u_base, _, g, act = oracle.solve(full(p))
+        assert np.any(np.abs(g[4::5]) < 1e-6), "the barrier should bind"
+        for j in range(p.size):
+            h = 1e-5 * max(1.0, abs(p[j]))
+            pp, pm = p.copy(), p.copy()
+            pp[j] += h
+            pm[j] -= h
+            up, _, _, act_p = oracle.solve(full(pp), u_base)
+            um, _, _, act_m = oracle.solve(full(pm), u_base)
+            forward, backward = (up[0] - u_base[0]) / h, (u_base[0] - um[0]) / h
+            changed = not (np.array_equal(act, act_p) and np.array_equal(act, act_m))
+            if changed or np.abs(forward - backward).max() > 1e-4:
+                skipped += 1
+                continue
+            compared += 1
+            worst = max(worst, np.abs(0.5 * (forward + backward) - J[i, :, j]).max())
+    assert skipped <= 0.1 * (compared + skipped)
+    assert worst <= 1e-4, f"max |du0/dp - FD| = {worst:.3g}"
+
+
+def test_an_ill_posed_soft_constraint_is_refused_naming_the_problem():
+    with pytest.raises(ValueError, match="must return a vector"):
+        _ocp(lambda x, xn, u, p, k: jnp.sum(x), 0)
+    with pytest.raises(
+        ValueError, match=r"soft\(x \(6,\), x_next \(6,\), u \(3,\), p \(2,\), k\) failed"
+    ):
+        _ocp(lambda x, xn, u, p, k: x[:3] + p, 2)
+    with pytest.raises(ValueError, match="soft_penalty must be positive"):
+        _ocp(penalty=0.0)
+    with pytest.raises(ValueError, match="n_soft_params is set but"):
+        low, high = action_bounds()
+        OCP(rover_dynamics(X3), NX, NU, 0.1, 5, low, high, n_soft_params=3)
+    ocp = _ocp()
+    x0 = jnp.zeros((2, NX))
+    cost = LSCost(jnp.zeros(NX + NU), jnp.ones(NX + NU), jnp.zeros(NX), jnp.ones(NX))
+    with pytest.raises(ValueError, match=r"need constraint_params \(\.\.\., 3\)"):
+        solve(ocp, x0, cost)
+    with pytest.raises(ValueError, match=r"constraint_params must have shape \(2, 3\) or \(3,\)"):
+        solve(ocp, x0, cost, constraint_params=jnp.zeros((2, 2)))
+    with pytest.raises(ValueError, match="has no soft constraints"):
+        plain = OCP(rover_dynamics(X3), NX, NU, 0.1, 5, *action_bounds())
+        solve(plain, x0, cost, constraint_params=jnp.zeros(3))

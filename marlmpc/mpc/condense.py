@@ -2,8 +2,9 @@
 
 Everything here acts on one problem (no batch axis) and is vmapped by the callers. The
 decision variable is the scaled vector v (n = N (nu + ns),): the controls, U = center +
-half * v[:N nu], then the soft constraints' slacks, t = soft_max (v[N nu:] + 1) / 2, so the
-input box and the slack bounds 0 <= t <= soft_max become -1 <= v <= 1 for every entry.
+half * v[:N nu], then the soft constraints' slacks (one a stage), t = soft_max (v[N nu:] +
+1) / 2, so the input box and the slack bounds 0 <= t <= soft_max become -1 <= v <= 1 for
+every entry.
 """
 
 from __future__ import annotations
@@ -69,9 +70,9 @@ def controls(ocp: OCP, v: jax.Array) -> jax.Array:
 
 
 def slacks(ocp: OCP, v: jax.Array) -> jax.Array:
-    """Slacks t (N, ns) of the soft constraints from the scaled vector v (n,)."""
+    """Slacks t (N, 1) of the soft constraints, one a stage, from the scaled vector v (n,)."""
     t = 0.5 * ocp.soft_max * (v[ocp.n_controls :] + 1.0)
-    return t.reshape(ocp.horizon, ocp.n_soft)
+    return t.reshape(ocp.horizon, -1)
 
 
 def slack_init(ocp: OCP, batch: int, dtype) -> jax.Array:
@@ -109,8 +110,8 @@ def general_constraints(
     ocp: OCP, xs: jax.Array, u: jax.Array, t: jax.Array | None = None, hp: jax.Array | None = None
 ) -> jax.Array:
     """General inequality values (m,), feasible where <= 0, from xs (N+1, nx), u (N, nu),
-    the slacks t (N, ns) and parameters hp (n_soft_params,) of the soft rows; the rows of a
-    stage are its linear ones, then h, then the soft ones minus their slacks."""
+    the slacks t (N, 1) and parameters hp (n_soft_params,) of the soft rows; the rows of a
+    stage are its linear ones, then h, then the soft ones minus the stage's slack."""
     a, b, c, _ = _linear_rows(ocp)
     dt = u.dtype
     parts = []
@@ -143,7 +144,7 @@ def constant_jacobian(ocp: OCP) -> np.ndarray | None:
 
 def _cost(ocp: OCP, xs: jax.Array, u: jax.Array, t: jax.Array, p: Params) -> jax.Array:
     """Least-squares cost of states xs (N+1, nx) and controls u (N, nu) plus the soft
-    constraints' penalty on their slacks t (N, ns) (scalar)."""
+    constraints' penalty on their slacks t (N, 1) (scalar)."""
     y = jnp.concatenate([xs[:-1], u], axis=1)
     stage = 0.5 * jnp.sum(p.W * (y - p.yref) ** 2)
     penalty = ocp.soft_penalty * jnp.sum(t) if ocp.soft is not None else 0.0

@@ -5,13 +5,15 @@ The optimal control problem over the horizon N with controls u_0..u_{N-1} is
     min  0.5 sum_{k<N} ||y_k - yref_k||^2_{W_k} + 0.5 ||x_N - yref_N||^2_{W_N} + rho sum t
     s.t. x_{k+1} = RK4(f, x_k, u_k, dt),  x_0 given,
          u_lower <= u_k <= u_upper,  lg <= C x_k + D u_k <= ug,  h(x_k, u_k) <= 0,
-         soft(x_k, x_{k+1}, u_k, p, k) <= t_k,  0 <= t_k <= soft_max  (k < N),
+         soft(x_k, x_{k+1}, u_k, p, k) <= t_k 1,  0 <= t_k <= soft_max  (k < N),
 
 with y_k = [x_k, u_k] and diagonal weights. ``h`` are hard constraints; ``soft`` are soft
-constraints with per-problem parameters p (an obstacle, a teammate, a pad) and slacks t
-under the exact (L1) penalty rho: where the hard problem is feasible and rho exceeds the
+constraints with per-problem parameters p (an obstacle, a teammate, a pad) and one slack
+t_k a stage, shared by the stage's soft rows (its largest violation), under the exact
+penalty rho: where the hard problem is feasible and rho exceeds the sum of the
 constraints' multipliers its solution is the soft one's with t = 0, and where it is not,
-the soft problem still has a solution, with the least penalized violation.
+the soft problem still has a solution, with the least penalized violation. One slack a
+stage, not one a row, keeps the condensed problem small: N (nu + 1) variables.
 """
 
 from __future__ import annotations
@@ -159,8 +161,9 @@ class OCP:
 
     @property
     def n_vars(self) -> int:
-        """N * (nu + ns): the condensed problem's decision variables, controls then slacks."""
-        return self.horizon * (self.nu + self.n_soft)
+        """N * nu controls, then one slack a stage with soft constraints: the condensed
+        problem's decision variables."""
+        return self.horizon * (self.nu + (self.soft is not None))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -2,8 +2,9 @@
 
 The dynamics are re-written here in CasADi from the same equations and coefficients; the
 parameter vector is p = [x0, yref (N*ny), W (N*ny), yref_N, W_N] (then the soft
-constraints' parameters, if any). Soft constraints get explicit slack variables T (N*ns)
-after the controls, bounded to [0, soft_max], with the penalty soft_penalty * sum(T).
+constraints' parameters, if any). Soft constraints get explicit slack variables T (one a
+stage, shared by its soft rows) after the controls, bounded to [0, soft_max], with the
+penalty soft_penalty * sum(T).
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ class Oracle:
         ns = ocp.n_soft if soft_cs is not None else 0
         self.ocp = ocp
         U = cs.SX.sym("U", N * nu)
-        T = cs.SX.sym("T", N * ns)
+        T = cs.SX.sym("T", N if ns else 0)
         P = cs.SX.sym("P", nx + 2 * N * ny + 2 * nx + (ocp.n_soft_params if ns else 0))
         x = P[:nx]
         yref = cs.reshape(P[nx : nx + N * ny], ny, N)
@@ -88,7 +89,7 @@ class Oracle:
             k4 = f_cs(x + dt * k3, u)
             x_next = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
             if ns:
-                g.append(soft_cs(x, x_next, u, hp, k) - T[k * ns : (k + 1) * ns])
+                g.append(soft_cs(x, x_next, u, hp, k) - T[k])
                 lbg += [-np.inf] * ns
                 ubg += [0.0] * ns
             x = x_next
@@ -103,11 +104,12 @@ class Oracle:
         }
         X = cs.vertcat(U, T)
         self.solver = cs.nlpsol("oracle", "ipopt", {"x": X, "p": P, "f": J, "g": G}, opts)
-        self.lbx = np.concatenate([np.tile(ocp.u_lower, N), np.zeros(N * ns)])
-        self.ubx = np.concatenate([np.tile(ocp.u_upper, N), np.full(N * ns, ocp.soft_max)])
+        n_t = N if ns else 0
+        self.lbx = np.concatenate([np.tile(ocp.u_lower, N), np.zeros(n_t)])
+        self.ubx = np.concatenate([np.tile(ocp.u_upper, N), np.full(n_t, ocp.soft_max)])
         self.lbg, self.ubg = np.asarray(lbg), np.asarray(ubg)
         self.g_fn = cs.Function("g", [X, P], [G])
-        self.n_u, self.last_slacks = N * nu, np.zeros(N * ns)
+        self.n_u, self.last_slacks = N * nu, np.zeros(n_t)
 
     @staticmethod
     def pack(x0, yref, W, yref_N, W_N, hp=None) -> np.ndarray:

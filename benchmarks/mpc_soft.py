@@ -1,0 +1,96 @@
+"""What soft state constraints cost the MPC layer: the quadrotor MPC at the paper's size
+(N = 2, dt = 20 ms), batch 256, float32, forward and forward + backward, without and with
+the constraints a pursuit-evasion evader would carry (a teammate-separation barrier with the
+teammate at constant velocity, and the geofence 0.5 <= z <= 2 m, |x|, |y| <= 5 m on the
+predicted positions: 7 soft rows a stage), in one process.
+
+    python benchmarks/mpc_soft.py [--repeats 20] [--json PATH]
+
+Same problems both ways (``benchmarks/mpc.py``'s random quadrotor problems, spread so that
+some teammates come within the separation); ratios are with / without.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mpc import _problems
+
+from marlmpc.mpc import solve
+
+SEPARATION_M = 0.3  # evader-evader collision distance of the paper's level 10 is 0.2 m
+GAMMA = 0.5
+FENCE = (5.0, 0.5, 2.0)  # |x|, |y| <= 5 m; 0.5 <= z <= 2 m
+
+
+def evader_constraints(x, x_next, u, p, k, dt=0.02):
+    """(7,) soft rows, feasible <= 0: the separation barrier from the teammate at p[:3]
+    moving at p[3:6] (constant velocity, stage k), then the geofence on x_{k+1}."""
+    mate = lambda j: p[:3] + (j * dt) * p[3:6]  # noqa: E731
+    h = lambda s, j: jnp.sum((s[:3] - mate(j)) ** 2) - SEPARATION_M**2  # noqa: E731
+    barrier = (1 - GAMMA) * h(x, k) - h(x_next, k + 1)
+    xy, lo, hi = FENCE
+    pos = x_next[:3]
+    fence = jnp.stack(
+        [pos[0] - xy, -xy - pos[0], pos[1] - xy, -xy - pos[1], lo - pos[2], pos[2] - hi]
+    )
+    return jnp.concatenate([barrier[None], fence])
+
+
+def _timed(fn, args, repeats: int) -> float:
+    jax.block_until_ready(fn(*args))
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def main(repeats: int = 20, batch: int = 256) -> dict:
+    ocp, x0, cost = _problems("quadrotor", batch, jnp.float32)
+    x0 = x0.at[:, 2].set(1.0)  # inside the fence's height band
+    soft = dataclasses.replace(ocp, soft=evader_constraints, n_soft_params=6)
+    rng = np.random.default_rng(2)
+    mate = np.asarray(x0[:, :3]) + rng.normal(size=(batch, 3)) * 0.3
+    hp = jnp.asarray(np.concatenate([mate, rng.normal(size=(batch, 3)) * 0.5], 1), jnp.float32)
+
+    def forward(o, p):
+        return lambda x, c: solve(o, x, c, constraint_params=p).u[:, 0]
+
+    def backward(o, p):
+        def loss(x, c):
+            return jnp.sum(solve(o, x, c, constraint_params=p).u[:, 0] ** 2)
+
+        return jax.grad(loss, argnums=(0, 1))
+
+    out = {"batch": batch, "repeats": repeats, "soft_rows_per_stage": soft.n_soft}
+    for name, make in (("forward", forward), ("forward_backward", backward)):
+        plain = _timed(jax.jit(make(ocp, None)), (x0, cost), repeats)
+        with_soft = _timed(jax.jit(make(soft, hp)), (x0, cost), repeats)
+        out[name] = {"plain_s": plain, "soft_s": with_soft, "ratio": with_soft / plain}
+    sol = jax.jit(lambda x, c: solve(soft, x, c, constraint_params=hp))(x0, cost)
+    out["converged"] = float(jnp.mean(sol.converged))
+    out["violated"] = float(jnp.mean(sol.soft_violation > 1e-4))
+    out["median_iterations"] = float(jnp.median(sol.iterations))
+    plain_sol = jax.jit(lambda x, c: solve(ocp, x, c))(x0, cost)
+    out["median_iterations_plain"] = float(jnp.median(plain_sol.iterations))
+    return out
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--json", default=None)
+    args = parser.parse_args()
+    result = main(args.repeats)
+    print(json.dumps(result, indent=2))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=2)

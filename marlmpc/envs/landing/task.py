@@ -13,7 +13,7 @@ def transfer_world(env, world: bool | TransferConfig = True) -> TransferLanding:
     the given errors."""
     world = TransferConfig() if world is True else world
     if not isinstance(world, TransferConfig):
-        raise TypeError(f"transfer must be True or a TransferConfig, got {world!r}")
+        raise TypeError(f"transfer must be a bool or a TransferConfig, got {world!r}")
     return TransferLanding(env, world)
 
 

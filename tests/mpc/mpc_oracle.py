@@ -183,37 +183,49 @@ def random_problems(kind: str, rng: np.random.Generator, count: int, horizon: in
     return x0, yref, W, yref_N, W_N
 
 
-def implicit_jacobian(ocp, problems) -> np.ndarray:
-    """d u0 / d p of our solver in float64, (count, nu, p.size), p ordered as Oracle.pack."""
+def implicit_jacobian(ocp, problems, constraint_params=None) -> np.ndarray:
+    """d u0 / d p of our solver in float64, (count, nu, p.size), p ordered as Oracle.pack
+    without the soft constraints' parameters (``constraint_params`` (count, k): held
+    fixed, not differentiated)."""
     import jax
     import jax.numpy as jnp
 
     from marlmpc.mpc import LSCost, solve
 
-    def u0(x0, *cost):
-        return solve(ocp, x0, LSCost(*cost)).u[..., 0, :]
+    def u0(x0, hp, *cost):
+        return solve(ocp, x0, LSCost(*cost), constraint_params=hp).u[..., 0, :]
 
     count = problems[0].shape[0]
     with jax.enable_x64(True):
         args = [jnp.asarray(a, jnp.float64) for a in problems]
-        jac = jax.jit(jax.vmap(jax.jacrev(u0, argnums=(0, 1, 2, 3, 4))))(*args)
+        hp = None if constraint_params is None else jnp.asarray(constraint_params, jnp.float64)
+        jac = jax.jit(
+            jax.vmap(
+                jax.jacrev(u0, argnums=(0, 2, 3, 4, 5)),
+                in_axes=(0, 0 if hp is not None else None, 0, 0, 0, 0),
+            )
+        )(args[0], hp, *args[1:])
         return np.concatenate([np.asarray(j).reshape(count, ocp.nu, -1) for j in jac], axis=2)
 
 
-def finite_difference_error(oracle: Oracle, problems, J: np.ndarray, check_base=None):
+def finite_difference_error(
+    oracle: Oracle, problems, J: np.ndarray, check_base=None, constraint_params=None
+):
     """(worst |J - FD|, entries compared, entries skipped) against central differences of IPOPT.
 
     Entries whose active set changes within the step (or whose one-sided slopes differ by
     more than 1e-4: a kink) are skipped. ``check_base(g)`` may assert on each base solution's
-    constraint values.
+    constraint values. ``constraint_params`` (count, k), the soft constraints' parameters,
+    are appended to each problem's p and not perturbed.
     """
     worst, compared, skipped = 0.0, 0, 0
     for i in range(J.shape[0]):
-        p = Oracle.pack(*[a[i] for a in problems])
+        hp = None if constraint_params is None else constraint_params[i]
+        p = Oracle.pack(*[a[i] for a in problems], hp)
         u_base, _, g, act = oracle.solve(p)
         if check_base is not None:
             check_base(g)
-        for j in range(J.shape[2]):  # the parameters J has columns for
+        for j in range(J.shape[2]):  # J's columns: p without the appended hp
             h = 1e-5 * max(1.0, abs(p[j]))
             pp, pm = p.copy(), p.copy()
             pp[j] += h

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from mpc_oracle import Oracle, rover_f
+from mpc_oracle import Oracle, finite_difference_error, implicit_jacobian, rover_f
 
 from marlmpc.dynamics.mecanum import X3, wheel_matrix
 from marlmpc.dynamics.rover import NU, NX, action_bounds, rover_dynamics
@@ -125,38 +125,12 @@ def test_gradients_through_an_active_barrier_match_ipopt_finite_differences():
     ocp = _ocp()
     oracle = Oracle(ocp, rover_f, soft_cs=_cbf_cs)
     problems, hp = _problems(6, seed=5)
-    count = len(hp)
+    J = implicit_jacobian(ocp, problems, hp)
 
-    def u0(x0, hp_i, *cost):
-        return solve(ocp, x0, LSCost(*cost), constraint_params=hp_i).u[..., 0, :]
-
-    with jax.enable_x64(True):
-        args = [jnp.asarray(a, jnp.float64) for a in problems]
-        jac = jax.jit(jax.vmap(jax.jacrev(u0, argnums=(0, 2, 3, 4, 5))))(
-            args[0], jnp.asarray(hp), *args[1:]
-        )
-        J = np.concatenate([np.asarray(j).reshape(count, NU, -1) for j in jac], axis=2)
-
-    worst, compared, skipped = 0.0, 0, 0
-    for i in range(count):
-        p = Oracle.pack(*[a[i] for a in problems])
-        full = lambda q, i=i: np.concatenate([q, hp[i]])  # noqa: E731
-        u_base, _, g, act = oracle.solve(full(p))
+    def barrier_binds(g):
         assert np.any(np.abs(g[4::5]) < 1e-6), "the barrier should bind"
-        for j in range(p.size):
-            h = 1e-5 * max(1.0, abs(p[j]))
-            pp, pm = p.copy(), p.copy()
-            pp[j] += h
-            pm[j] -= h
-            up, _, _, act_p = oracle.solve(full(pp), u_base)
-            um, _, _, act_m = oracle.solve(full(pm), u_base)
-            forward, backward = (up[0] - u_base[0]) / h, (u_base[0] - um[0]) / h
-            changed = not (np.array_equal(act, act_p) and np.array_equal(act, act_m))
-            if changed or np.abs(forward - backward).max() > 1e-4:
-                skipped += 1
-                continue
-            compared += 1
-            worst = max(worst, np.abs(0.5 * (forward + backward) - J[i, :, j]).max())
+
+    worst, compared, skipped = finite_difference_error(oracle, problems, J, barrier_binds, hp)
     assert skipped <= 0.1 * (compared + skipped)
     assert worst <= 1e-4, f"max |du0/dp - FD| = {worst:.3g}"
 

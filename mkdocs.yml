@@ -34,6 +34,7 @@ nav:
       - Landing: results/landing.md
       - "Learning at the published settings": results/fidelity_learning.md
       - "Training cost": results/training_cost.md
+      - "Constraint-aware MPC actors": results/constraints.md
       - "JaxMARL simple spread": results/jaxmarl_simple_spread.md
       - Fidelity: fidelity.md
   - API reference:

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from mpc import _problems
 
-from marlmpc.mpc import solve
+from marlmpc.mpc import SolverSettings, solve
 
 SEPARATION_M = 0.3  # evader-evader collision distance of the paper's level 10 is 0.2 m
 GAMMA = 0.5
@@ -61,12 +61,14 @@ def main(repeats: int = 20, batch: int = 256) -> dict:
     mate = np.asarray(x0[:, :3]) + rng.normal(size=(batch, 3)) * 0.3
     hp = jnp.asarray(np.concatenate([mate, rng.normal(size=(batch, 3)) * 0.5], 1), jnp.float32)
 
-    def forward(o, p):
-        return lambda x, c: solve(o, x, c, constraint_params=p).u[:, 0]
+    gn = SolverSettings(exact_curvature=False)
 
-    def backward(o, p):
+    def forward(o, p, s=None):
+        return lambda x, c: solve(o, x, c, constraint_params=p, settings=s).u[:, 0]
+
+    def backward(o, p, s=None):
         def loss(x, c):
-            return jnp.sum(solve(o, x, c, constraint_params=p).u[:, 0] ** 2)
+            return jnp.sum(solve(o, x, c, constraint_params=p, settings=s).u[:, 0] ** 2)
 
         return jax.grad(loss, argnums=(0, 1))
 
@@ -74,11 +76,25 @@ def main(repeats: int = 20, batch: int = 256) -> dict:
     for name, make in (("forward", forward), ("forward_backward", backward)):
         plain = _timed(jax.jit(make(ocp, None)), (x0, cost), repeats)
         with_soft = _timed(jax.jit(make(soft, hp)), (x0, cost), repeats)
-        out[name] = {"plain_s": plain, "soft_s": with_soft, "ratio": with_soft / plain}
+        with_gn = _timed(jax.jit(make(soft, hp, gn)), (x0, cost), repeats)
+        out[name] = {
+            "plain_s": plain,
+            "soft_s": with_soft,
+            "ratio": with_soft / plain,
+            "soft_gauss_newton_s": with_gn,
+            "ratio_gauss_newton": with_gn / plain,
+        }
     sol = jax.jit(lambda x, c: solve(soft, x, c, constraint_params=hp))(x0, cost)
     out["converged"] = float(jnp.mean(sol.converged))
     out["violated"] = float(jnp.mean(sol.soft_violation > 1e-4))
     out["median_iterations"] = float(jnp.median(sol.iterations))
+    sol_gn = jax.jit(lambda x, c: solve(soft, x, c, constraint_params=hp, settings=gn))(x0, cost)
+    out["gauss_newton"] = {
+        "converged": float(jnp.mean(sol_gn.converged)),
+        "median_iterations": float(jnp.median(sol_gn.iterations)),
+        "max_iterations": int(jnp.max(sol_gn.iterations)),
+        "max_control_difference": float(jnp.max(jnp.abs(sol_gn.u - sol.u))),
+    }
     plain_sol = jax.jit(lambda x, c: solve(ocp, x, c))(x0, cost)
     out["median_iterations_plain"] = float(jnp.median(plain_sol.iterations))
     return out

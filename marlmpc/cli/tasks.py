@@ -50,11 +50,24 @@ def run_eval(
     where = ", transfer world" if transfer else ""
     title = f"{Path(run_dir).name}, level {report['level']}, seed {seed}{where}"
     text = outcomes_for(report["env"]).format_table(title, report["table"], rows)
+    if "mpc" in report:
+        text += "\n\n" + solver_line(report["mpc"])
     name = f"eval_level{report['level']}_seed{seed}{'_transfer' if transfer else ''}.json"
     path = Path(out) if out else eval_dir(run_dir) / name
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(report, indent=2))
     return report, path, text
+
+
+def solver_line(mpc: dict) -> str:
+    """One line on the MPC solves of an evaluation (``evaluate.solver_report``)."""
+    line = f"MPC solves: {mpc['steps']} agent-steps, {mpc['nonconverged']} not converged"
+    if "constrained_steps" in mpc:
+        line += (
+            f"; state constraints violated in {mpc['constraint_violated']} of"
+            f" {mpc['constrained_steps']} ({100 * mpc['constraint_violated_share']:.2f} %)"
+        )
+    return line
 
 
 def run_sweep(

@@ -61,7 +61,8 @@ def policy_function(run: LoadedRun, group: str, spec: Any):
 
     def f(obs, mpc_x0, memory):
         x = params["obs_norm"].standardize(obs) if "obs_norm" in params else obs
-        out = actor(params["actor"], x, mpc_x0, memory)
+        context = {"context": obs} if getattr(actor, "constraints", None) is not None else {}
+        out = actor(params["actor"], x, mpc_x0, memory, **context)
         action = jnp.clip(distributions.sample(out, None, True), -1.0, 1.0)
         command = lo + 0.5 * (action + 1.0) * (hi - lo)
         return action, command, actor.record(out.warm, action)

@@ -35,7 +35,7 @@ jittable ``reset`` / ``step`` functions take and return. Agent-keyed dicts follo
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 Array = Any
@@ -62,6 +62,9 @@ class AgentSpec:
         custom_mpc: the agent's own MPC model and cost table, a
             ``marlmpc.policies.mpc_model.MPCModel``; MPC actors use it instead of the
             published ``mpc_model`` / ``mpc_cost`` (None: a published model).
+        mpc_constraints: {name: ``marlmpc.policies.mpc_constraints.StateConstraints``},
+            the soft state constraints an MPC actor of this agent may carry (chosen by
+            ``actor.mpc_constraints``), with their parameters read off its observation.
     """
 
     obs_dim: int
@@ -75,6 +78,8 @@ class AgentSpec:
     discrete: bool = False
     # Typed Any so that the env contract imports nothing of the MPC layer.
     custom_mpc: Any = None
+    # Compared, not hashed: a dict (a group's agents must share one spec).
+    mpc_constraints: Any = field(default=None, hash=False)
 
 
 class MultiAgentEnv(Protocol):

@@ -36,30 +36,52 @@ class Controller:
             (W, act_dim) actions in [-1, 1]; ``memory`` is the controller's own pytree (MPC
             warm starts) and ``params`` whatever the controller was given (None if scripted).
         init_memory: ``init_memory(W)`` -> memory of W fresh episodes.
+        act_with_stats: ``act`` plus per-step counts {name: (W,)}, summed over each world's
+            first episode into ``EpisodeResults.sums`` (a learned controller's MPC steps,
+            non-converged solves, constrained steps and constraint violations), or None.
     """
 
     act: Callable[[Any, dict, Any, Any], tuple[dict[str, Array], Any]]
     init_memory: Callable[[int], Any]
+    act_with_stats: Callable[[Any, dict, Any, Any], tuple[dict, Any, dict]] | None = None
 
 
 def learned_controller(env: Any, learners: Learners) -> Controller:
     """The trained actors acting with their distributions' modes (the deterministic policy:
     Gaussian means, or the most likely choice of a discrete actor)."""
 
-    def act(params, obs, env_state, warm):
+    def act_with_stats(params, obs, env_state, warm):
         x0 = env.mpc_state(env_state)
-        actions, new_warm = {}, {}
+        actions, new_warm, stats = {}, {}, {}
         for name in learners.names:
             actor = learners.actors[name]
             for agent, out in learners.act(params, name, obs, x0, warm).items():
                 actions[agent] = jnp.clip(distributions.sample(out, None, True), -1.0, 1.0)
                 new_warm[agent] = actor.record(out.warm, actions[agent])
-        return actions, new_warm
+                if hasattr(actor, "ocp"):
+                    _count(stats, "mpc_steps", jnp.ones_like(out.converged))
+                    _count(stats, "mpc_nonconverged", ~out.converged)
+                if out.violation is not None:
+                    _count(stats, "mpc_constrained_steps", jnp.ones_like(out.converged))
+                    _count(stats, "mpc_constraint_violated", out.violation > VIOLATION_TOL)
+        return actions, new_warm, stats
+
+    def act(params, obs, env_state, warm):
+        return act_with_stats(params, obs, env_state, warm)[:2]
 
     def init_memory(n: int):
         return {a: learners.actors[name].cold_start(n) for name, _, a in learners.members()}
 
-    return Controller(act, init_memory)
+    return Controller(act, init_memory, act_with_stats)
+
+
+VIOLATION_TOL = 1e-3
+"""A solve violates its soft state constraints when its largest slack exceeds this
+(constraint units; the training metric ``mpc_constraint_violated`` uses the same)."""
+
+
+def _count(stats: dict, name: str, flags: Array) -> None:
+    stats[name] = stats.get(name, 0) + flags.astype(jnp.int32)
 
 
 def constant_controller(actions: dict[str, tuple[float, ...]]) -> Controller:
@@ -139,10 +161,15 @@ def episode_runner(
 
         def body(carry, k):
             obs, state, memory, seen, sums, finals = carry
-            actions, memory = controller.act(params, obs, state, memory)
+            if controller.act_with_stats is None:
+                actions, memory = controller.act(params, obs, state, memory)
+                stats = {}
+            else:
+                actions, memory, stats = controller.act_with_stats(params, obs, state, memory)
             pos = trace(state) if trace is not None else None
             obs, state, _, _, infos = env.step(k, state, actions)
             step_sums, step_finals = _with_success(summary, env, infos)
+            step_sums = {**step_sums, **stats}
             live = ~seen
             sums = {name: sums[name] + jnp.where(live, v, 0) for name, v in step_sums.items()}
             new = infos["episode_done"] & live
@@ -150,12 +177,12 @@ def episode_runner(
             out = (pos, live) if trace is not None else None
             return (obs, state, memory, seen | infos["episode_done"], sums, finals), out
 
-        sums0, finals0 = jax.eval_shape(
-            lambda p, o, s: _with_success(summary, env, _step_infos(env, controller, p, o, s)),
-            params,
-            obs,
-            state,
-        )
+        def first_step(p, o, s):
+            infos, stats = _step_infos(env, controller, p, o, s)
+            sums, finals = _with_success(summary, env, infos)
+            return {**sums, **stats}, finals
+
+        sums0, finals0 = jax.eval_shape(first_step, params, obs, state)
         zeros = lambda tree: jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), tree)  # noqa: E731
         memory = controller.init_memory(n)
         carry = (obs, state, memory, jnp.zeros((n,), bool), zeros(sums0), zeros(finals0))
@@ -190,9 +217,14 @@ def _run_chunks(body, carry, key: Array, steps: int, chunk: int):
 
 
 def _step_infos(env, controller, params, obs, state):
-    """``infos`` of one step (traced abstractly, to size the summary's accumulators)."""
-    actions, _ = controller.act(params, obs, state, controller.init_memory(env.n_worlds))
-    return env.step(jax.random.key(0), state, actions)[4]
+    """(``infos``, the controller's stats) of one step (traced abstractly, to size the
+    accumulators)."""
+    memory = controller.init_memory(env.n_worlds)
+    if controller.act_with_stats is None:
+        actions, stats = controller.act(params, obs, state, memory)[0], {}
+    else:
+        actions, _, stats = controller.act_with_stats(params, obs, state, memory)
+    return env.step(jax.random.key(0), state, actions)[4], stats
 
 
 def _with_success(summary: StepSummary, env: Any, infos: dict) -> tuple[dict, dict]:

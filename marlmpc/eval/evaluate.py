@@ -113,4 +113,22 @@ def evaluate_run(
         "world_steps": run.meta.get("world_steps"),
         "table": outcome_table(run.config.env, results),
     }
+    report.update(solver_report(results.sums))
     return report, results
+
+
+def solver_report(sums: dict) -> dict[str, Any]:
+    """{"mpc": {...}} counts of the MPC actors' solves over the evaluated episodes: agent
+    steps, non-converged solves and, with state constraints, constrained steps and those
+    whose solve violated them (``marlmpc.eval.episodes.VIOLATION_TOL``); {} without MPC."""
+    if "mpc_steps" not in sums:
+        return {}
+    total = lambda name: int(np.sum(np.asarray(sums[name])))  # noqa: E731
+    out = {"steps": total("mpc_steps"), "nonconverged": total("mpc_nonconverged")}
+    if "mpc_constrained_steps" in sums:
+        out["constrained_steps"] = total("mpc_constrained_steps")
+        out["constraint_violated"] = total("mpc_constraint_violated")
+        out["constraint_violated_share"] = out["constraint_violated"] / max(
+            out["constrained_steps"], 1
+        )
+    return {"mpc": out}

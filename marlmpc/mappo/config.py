@@ -92,6 +92,12 @@ class ActorConfig:
     """MPC actors only: compensate a command latency of this many control steps by starting
     the MPC from the observed state propagated through the commands already sent
     (``marlmpc.policies.mpc_actor``; 0, the published setting: no compensation)."""
+    mpc_constraints: str | None = None
+    """MPC actors only: a named set of soft state constraints the env offers its agents
+    (``AgentSpec.mpc_constraints``; pursuit-evasion: 'safe' for the evaders; landing:
+    'safe' for the drone, none for the rover), whose parameters
+    the MPC reads off each agent's observation (``marlmpc.policies.mpc_constraints``).
+    None, the published setting: input bounds alone."""
     mpc_cost: Annotated[dict[str, dict[str, Any]] | None, tyro.conf.Suppress] = None
     """Changes to the MPC actors' published cost parameterization, set in a preset (YAML),
     not on the command line (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``):

@@ -48,6 +48,8 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
     """
     if config.kind == "mlp" and config.mpc_delay_steps:
         raise ValueError("actor.mpc_delay_steps is a setting of MPC actors; an MLP has no model")
+    if config.kind == "mlp" and config.mpc_constraints is not None:
+        raise ValueError("actor.mpc_constraints is a setting of MPC actors; an MLP has no model")
     if config.kind == "mpc" and config.mlp_mean != "linear":
         raise ValueError("actor.mlp_mean is a setting of MLP actors; the MPC bounds its own")
     log_std = spec.log_std_init if config.log_std_init is None else config.log_std_init
@@ -90,6 +92,7 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
             iterations=config.mpc_iterations,
             cost_overrides=config.mpc_cost,
             delay_steps=config.mpc_delay_steps,
+            constraints=_constraints(config.mpc_constraints, spec),
         )
         if actor.ocp.nx != spec.mpc_state_dim:
             raise ValueError(
@@ -98,6 +101,28 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
             )
         return actor
     raise ValueError(f"actor.kind must be 'mlp' or 'mpc', got {config.kind!r}")
+
+
+def _context(actor, obs: dict, stack) -> dict:
+    """``{"context": raw observations}`` for an actor with state constraints (they read the
+    unstandardized observation), else ``{}``."""
+    if getattr(actor, "constraints", None) is None:
+        return {}
+    return {"context": stack(obs)}
+
+
+def _constraints(name: str | None, spec: AgentSpec):
+    """The agent's constraint set ``name`` (``AgentSpec.mpc_constraints``), or None (also
+    where the env offers the name with None: that agent carries none under it)."""
+    if name is None:
+        return None
+    offered = spec.mpc_constraints or {}
+    if name not in offered:
+        known = ", ".join(sorted(offered)) or "none"
+        raise ValueError(
+            f"actor.mpc_constraints: this env offers no constraint set {name!r}; offered: {known}"
+        )
+    return offered[name]
 
 
 def _check_cost_groups(overrides: dict | None, specs: tuple[AgentSpec, ...]) -> None:
@@ -223,7 +248,9 @@ class Learners:
         if lin is not None and self.linearizes(name):
             out = actor.linearized(params[name]["actor"], x, stack(lin))
         else:
-            out = actor(params[name]["actor"], x, stack(mpc_x0), stack(warm))
+            out = actor(
+                params[name]["actor"], x, stack(mpc_x0), stack(warm), **_context(actor, obs, stack)
+            )
         return self._split(agents, obs, out)
 
     def act_with_sensitivity(
@@ -233,10 +260,13 @@ class Learners:
         groups that do not linearize)."""
         agents, x, stack = self._inputs(params, name, obs)
         actor = self.actors[name]
+        context = _context(actor, obs, stack)
         if not self.linearizes(name):
-            out = actor(params[name]["actor"], x, stack(mpc_x0), stack(warm))
+            out = actor(params[name]["actor"], x, stack(mpc_x0), stack(warm), **context)
             return self._split(agents, obs, out), {a: () for a in agents}
-        out, lin = actor.act_with_sensitivity(params[name]["actor"], x, stack(mpc_x0), stack(warm))
+        out, lin = actor.act_with_sensitivity(
+            params[name]["actor"], x, stack(mpc_x0), stack(warm), **context
+        )
         b = obs[agents[0]].shape[0]
         lins = {
             a: jax.tree.map(lambda v, i=i: v[i * b : (i + 1) * b], lin)
@@ -262,6 +292,7 @@ class Learners:
                 mean=part(out.mean),
                 warm=jax.tree.map(part, out.warm),
                 converged=part(out.converged),
+                violation=None if out.violation is None else part(out.violation),
             )
         return result
 

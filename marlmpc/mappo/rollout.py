@@ -43,6 +43,7 @@ class Transition:
     cont: dict  # (W,) bool, agent active at t+1 in the same episode
     boot: dict  # (W,) V(final state) at a time limit with the agent alive, else 0
     converged: dict  # (W,) bool, the actor's MPC converged
+    violation: dict  # (W,) largest slack of the MPC's soft state constraints (0 without)
     lin: dict  # agent -> Linearization of the MPC actor's mean (linearized update), else ()
     global_state: jax.Array  # (W, state_dim)
     episode_done: jax.Array  # (W,) bool
@@ -90,13 +91,18 @@ def rollout(
             else:
                 outs.update(learners.act(params, name, c.obs, x0, c.warm))
                 lins.update({a: () for a in learners.groups[learners.names.index(name)]})
-        actions, logps, warms, conv = {}, {}, {}, {}
+        actions, logps, warms, conv, viol = {}, {}, {}, {}, {}
         act_keys = jax.random.split(k_act, len(env.agents))
         for agent, ka in zip(env.agents, act_keys, strict=True):
             out = outs[agent]
             actions[agent] = distributions.sample(out, ka, deterministic)
             logps[agent] = distributions.log_prob(out, actions[agent])
             conv[agent] = out.converged
+            viol[agent] = (
+                jnp.zeros(out.converged.shape, jnp.float32)
+                if out.violation is None
+                else out.violation.astype(jnp.float32)
+            )
         env_actions = {a: jnp.clip(u, -1.0, 1.0) for a, u in actions.items()}
         for name, _, agent in learners.members():
             warms[agent] = learners.actors[name].record(outs[agent].warm, env_actions[agent])
@@ -131,6 +137,7 @@ def rollout(
             cont=cont,
             boot=boot,
             converged=conv,
+            violation=viol,
             lin=lins,
             global_state=gs,
             episode_done=done,

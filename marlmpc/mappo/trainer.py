@@ -297,6 +297,15 @@ class MAPPO:
         valid = jnp.stack([traj.valid[a] for a in self.env.agents])
         rewards = jnp.stack([traj.reward[a] for a in self.env.agents])
         conv = jnp.stack([traj.converged[a] for a in self.env.agents])
+        constrained = {}
+        if any(getattr(a, "constraints", None) is not None for a in self.learners.actors.values()):
+            viol = jnp.stack([traj.violation[a] for a in self.env.agents])
+            constrained = {
+                # Share of valid agent-steps whose MPC could not meet its soft state
+                # constraints (a slack above 1 mm or 1e-3 constraint units), and the largest.
+                "mpc_constraint_violated": masked_mean((viol > 1e-3).astype(jnp.float32), valid),
+                "mpc_constraint_violation_max": jnp.max(jnp.where(valid, viol, 0.0)),
+            }
         return {
             "episodes": n_done,
             "success_rate": per_done(traj.success.astype(jnp.float32)),
@@ -308,6 +317,7 @@ class MAPPO:
             "block_success_rate": cur.success_rate(curriculum),
             "last_block_success_rate": curriculum.last_rate,
             "mpc_nonconverged": 1.0 - masked_mean(conv.astype(jnp.float32), valid),
+            **constrained,
             **{
                 ("mpc_nonconverged_update" if k == "mpc_nonconverged" else k): v
                 for k, v in diag.items()

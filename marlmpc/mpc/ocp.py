@@ -188,6 +188,13 @@ class SolverSettings:
             batch of this size and the converged ones stop costing work (None: the whole
             chunk iterates to its slowest problem). The iterates are the same either way;
             measured in ``benchmarks/mpc.py``.
+        exact_curvature: with nonlinear rows (h or soft), each iteration adds the positive
+            part of the curvature Gauss-Newton drops (the exact Lagrangian Hessian, one
+            second-order pass and an eigendecomposition a problem) and takes exact Newton
+            steps near the solution. False keeps the Gauss-Newton Hessian alone, as without
+            nonlinear rows: much cheaper, and enough where the dropped curvature is small
+            (short horizons, small residuals; measured in ``benchmarks/mpc_soft.py``). The
+            backward pass uses the exact Hessian either way.
     """
 
     iterations: int = 30
@@ -196,6 +203,7 @@ class SolverSettings:
     backward_reg: float | None = None
     chunk: int | None = 256
     tail: int | None = 16
+    exact_curvature: bool = True
 
     def tolerance(self, dtype: jnp.dtype) -> float:
         if self.tol is not None:

@@ -28,6 +28,8 @@ class ActorOutput:
             ``discrete``).
         warm: pytree of (B, ...) arrays to warm-start the next call (``()`` for the MLP).
         converged: (B,) bool, whether the MPC converged (always true for the MLP).
+        violation: (B,) largest slack of the MPC's soft state constraints (constraint
+            units; ``marlmpc.policies.mpc_constraints``), or None without them.
         discrete: static; actions are one-hot choices (``marlmpc.policies.distributions``).
     """
 
@@ -35,6 +37,7 @@ class ActorOutput:
     log_std: jax.Array
     warm: object
     converged: jax.Array
+    violation: jax.Array | None = None
     discrete: bool = struct.field(pytree_node=False, default=False)
 
 

@@ -20,6 +20,12 @@ through them, oldest first, by its own RK4 model (as deployed MPCs compensate a 
 input delay). Commands not yet sent in the episode are skipped. With k = 0 the actor is
 exactly the published one.
 
+State constraints (``constraints``, a :class:`~marlmpc.policies.mpc_constraints.
+StateConstraints`; none in the published presets) add soft rows on the predicted states to
+the MPC, with parameters read off the agent's raw observation (``context``: callers that
+standardize the observation for the network pass the raw one beside it). The largest slack
+of each solve is ``ActorOutput.violation``.
+
 A solve flagged not converged (``ActorOutput.converged`` false, counted in MAPPO's
 ``mpc_nonconverged`` metrics) still yields a defined, bounded action: the solver's last
 iterate, which stays inside the input box (interior point), normalized and clipped to
@@ -28,6 +34,7 @@ iterate, which stays inside the input box (interior point), normalized and clipp
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -40,6 +47,7 @@ from marlmpc.mpc.condense import rk4_step
 from marlmpc.mpc.ocp import OCP, LSCost, SolverSettings
 from marlmpc.mpc.solve import solve
 from marlmpc.policies.actors import ActorOutput
+from marlmpc.policies.mpc_constraints import StateConstraints
 from marlmpc.policies.mpc_cost import DEFAULT_COSTS, CostLayout, build_layout, with_overrides
 from marlmpc.policies.mpc_model import MPCModel, published_model
 from marlmpc.policies.networks import mlp_apply, mlp_init
@@ -89,6 +97,8 @@ class MPCActor:
             prior, so that the untrained actor is exactly that prior).
         delay_steps: k, control steps between a measurement and the action of the command
             computed from it (0: no delay compensation).
+        constraints: soft state constraints of the MPC (their rows are ``ocp.soft``), or
+            None.
     """
 
     obs_dim: int
@@ -101,6 +111,7 @@ class MPCActor:
     settings: SolverSettings = SolverSettings()
     out_gain: float = DEFAULT_OUT_GAIN
     delay_steps: int = 0
+    constraints: StateConstraints | None = None
 
     def __post_init__(self):
         if self.delay_steps < 0:
@@ -192,30 +203,55 @@ class MPCActor:
         """Raw network outputs (B, n_params) of observations (B, obs_dim)."""
         return mlp_apply(params["net"], obs)
 
+    def constraint_params(self, context: jax.Array) -> jax.Array | None:
+        """(B, n_params) parameters of the state constraints from raw observations
+        ``context`` (B, obs_dim); None without constraints."""
+        if self.constraints is None:
+            return None
+        return jax.lax.stop_gradient(self.constraints.params(context))
+
     def mean_of(
-        self, raw: jax.Array, mpc_x0: jax.Array, warm: dict
-    ) -> tuple[jax.Array, dict, jax.Array]:
-        """(mean (B, act_dim), next warm start, converged (B,)) of raw outputs (B, n_params)
-        at MPC states (B, nx): solve the MPC and normalize its first control."""
+        self, raw: jax.Array, mpc_x0: jax.Array, warm: dict, hp: jax.Array | None = None
+    ) -> tuple[jax.Array, dict, jax.Array, jax.Array | None]:
+        """(mean (B, act_dim), next warm start, converged (B,), violation (B,) or None) of
+        raw outputs (B, n_params) at MPC states (B, nx), with constraint parameters ``hp``
+        (B, n_params) when the actor has constraints: solve the MPC and normalize its first
+        control."""
         x0 = self.predicted_state(mpc_x0.astype(raw.dtype), warm)
         cost = self.cost(raw, x0)
         nx = self.ocp.nx
         u_ref = jnp.clip(cost.yref[..., nx:], self.ocp.u_lower, self.ocp.u_upper)
         init = jnp.where(warm["ok"][:, None, None], warm["u"].astype(x0.dtype), u_ref)
-        sol = solve(self.ocp, x0, cost, init=init, settings=self.settings)
+        sol = solve(self.ocp, x0, cost, init=init, settings=self.settings, constraint_params=hp)
         lo = jnp.asarray(self.action_low, x0.dtype)
         hi = jnp.asarray(self.action_high, x0.dtype)
         mean = jnp.clip(2.0 * (sol.u[:, 0, :] - lo) / (hi - lo) - 1.0, -1.0, 1.0)
         warm_next = {**warm, "u": jax.lax.stop_gradient(sol.u), "ok": jnp.ones_like(warm["ok"])}
-        return mean, warm_next, sol.converged
+        violation = None if self.constraints is None else sol.soft_violation
+        return mean, warm_next, sol.converged, violation
 
-    def __call__(self, params: dict, obs: jax.Array, mpc_x0: jax.Array, warm: dict) -> ActorOutput:
-        """obs (B, obs_dim), mpc_x0 (B, nx), warm from ``cold_start`` or a previous call."""
-        mean, warm_next, converged = self.mean_of(self.outputs(params, obs), mpc_x0, warm)
-        return ActorOutput(mean, params["log_std"], warm_next, converged)
+    def __call__(
+        self,
+        params: dict,
+        obs: jax.Array,
+        mpc_x0: jax.Array,
+        warm: dict,
+        context: jax.Array | None = None,
+    ) -> ActorOutput:
+        """obs (B, obs_dim) as the network sees it, mpc_x0 (B, nx), warm from ``cold_start``
+        or a previous call; ``context`` (B, obs_dim) the raw observation the constraints
+        read (None: ``obs`` itself)."""
+        hp = self.constraint_params(obs if context is None else context)
+        mean, warm_next, converged, viol = self.mean_of(self.outputs(params, obs), mpc_x0, warm, hp)
+        return ActorOutput(mean, params["log_std"], warm_next, converged, viol)
 
     def act_with_sensitivity(
-        self, params: dict, obs: jax.Array, mpc_x0: jax.Array, warm: dict
+        self,
+        params: dict,
+        obs: jax.Array,
+        mpc_x0: jax.Array,
+        warm: dict,
+        context: jax.Array | None = None,
     ) -> tuple[ActorOutput, Linearization]:
         """As ``__call__``, plus the first-order model of the mean in the raw outputs.
 
@@ -224,16 +260,17 @@ class MPCActor:
         component (the forward solve is not repeated).
         """
         raw = jax.lax.stop_gradient(self.outputs(params, obs))
+        hp = self.constraint_params(obs if context is None else context)
 
         def mean_fn(r):
-            mean, warm_next, converged = self.mean_of(r, mpc_x0, warm)
-            return mean, (warm_next, converged)
+            mean, warm_next, converged, viol = self.mean_of(r, mpc_x0, warm, hp)
+            return mean, (warm_next, converged, viol)
 
-        mean, vjp, (warm_next, converged) = jax.vjp(mean_fn, raw, has_aux=True)
+        mean, vjp, (warm_next, converged, viol) = jax.vjp(mean_fn, raw, has_aux=True)
         basis = jnp.eye(self.act_dim, dtype=mean.dtype)
         rows = jax.vmap(lambda e: vjp(jnp.broadcast_to(e, mean.shape))[0])(basis)
         lin = Linearization(raw=raw, mean=mean, jac=jnp.moveaxis(rows, 0, 1))
-        return ActorOutput(mean, params["log_std"], warm_next, converged), lin
+        return ActorOutput(mean, params["log_std"], warm_next, converged, viol), lin
 
     def linearized(self, params: dict, obs: jax.Array, lin: Linearization) -> ActorOutput:
         """The first-order actor: mean = clip(mean_old + J (raw(obs) - raw_old), -1, 1).
@@ -259,6 +296,7 @@ def make_mpc_actor(
     iterations: int | None = None,
     cost_overrides: dict[str, dict[str, Any]] | None = None,
     delay_steps: int = 0,
+    constraints: StateConstraints | None = None,
 ) -> MPCActor:
     """MPC actor of a robot's MPC model and cost table, with the agent's action box.
 
@@ -276,6 +314,8 @@ def make_mpc_actor(
             ``marlmpc.policies.mpc_cost.with_overrides``); groups the model lacks are
             skipped.
         delay_steps: latency k in control steps to compensate (``MPCActor.delay_steps``).
+        constraints: soft state constraints on the MPC's predicted states (their
+            ``params`` read the agent's raw observation of length ``obs_dim``), or None.
 
     Raises:
         ValueError: an unknown cost name; action bounds that are not (nu,); dynamics that do
@@ -290,6 +330,26 @@ def make_mpc_actor(
     layout = build_layout(groups, ocp.nx, ocp.nu, ocp.horizon, low, high)
     log_std = tuple(float(v) for v in np.broadcast_to(np.asarray(log_std_init, float), (ocp.nu,)))
     settings = SolverSettings() if iterations is None else SolverSettings(iterations=iterations)
+    if constraints is not None:
+        constraints.check_params(obs_dim)
+        if ocp.soft is not None:
+            raise ValueError(
+                f"{model.name} MPC already has soft constraints; {constraints.name} would"
+                " replace them"
+            )
+        if constraints.dt is not None and not np.isclose(constraints.dt, dt):
+            raise ValueError(
+                f"{constraints.name} constraints assume an MPC step of {constraints.dt} s,"
+                f" the actor's is {dt} s (actor.mpc_dt)"
+            )
+        ocp = dataclasses.replace(
+            ocp,
+            soft=constraints.saturated_rows,
+            n_soft_params=constraints.n_params,
+            soft_penalty=constraints.penalty,
+            soft_max=constraints.soft_max,
+        )
+        settings = dataclasses.replace(settings, exact_curvature=constraints.exact_curvature)
     return MPCActor(
         obs_dim=obs_dim,
         ocp=ocp,
@@ -301,4 +361,5 @@ def make_mpc_actor(
         settings=settings,
         out_gain=0.0 if layout.init_sigmoid is not None else DEFAULT_OUT_GAIN,
         delay_steps=int(delay_steps),
+        constraints=constraints,
     )

@@ -35,6 +35,7 @@ from marlmpc.envs import drone_world as dw
 from marlmpc.envs.base import AgentSpec, SpecDims
 from marlmpc.envs.curriculum import level_params, table_size
 from marlmpc.envs.landing.config import LEVELS, LandingConfig, LandingLevels
+from marlmpc.envs.landing.constraints import drone_constraints
 from marlmpc.envs.landing.events import landing_events
 from marlmpc.envs.landing.observations import (
     DRONE_OBS_DIM,
@@ -128,6 +129,7 @@ class LandingEnv(SpecDims):
                 12,
                 log_std_init=DRONE_LOG_STD,
                 mpc_cost="quadrotor_shared",
+                mpc_constraints={"safe": drone_constraints(cfg, LEVELS)},
             ),
             "rover": AgentSpec(
                 ROVER_OBS_DIM,
@@ -138,6 +140,7 @@ class LandingEnv(SpecDims):
                 6,
                 log_std_init=ROVER_LOG_STD,
                 mpc_cost="rover",
+                mpc_constraints={"safe": None},
             ),
         }
 

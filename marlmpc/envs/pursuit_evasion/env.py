@@ -39,6 +39,7 @@ from marlmpc.envs.pursuit_evasion.config import (
     PursuitEvasionLevels,
     paper_levels,
 )
+from marlmpc.envs.pursuit_evasion.constraints import evader_constraints
 from marlmpc.envs.pursuit_evasion.rules import apply_death_rules, outcome, reward_terms
 from marlmpc.envs.randomization import draw_physics
 
@@ -133,6 +134,7 @@ class PursuitEvasionEnv(SpecDims):
             mpc_state_dim=12,
             log_std_init=INITIAL_LOG_STD,
             mpc_cost="quadrotor",
+            mpc_constraints={"safe": evader_constraints(cfg, self.levels, OBS_LAYOUT)},
         )
         self.specs = {agent: spec for agent in AGENTS}
         self.gains = law.PursuerGains(

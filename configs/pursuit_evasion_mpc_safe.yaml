@@ -1,0 +1,18 @@
+# Constraint-aware MA-AC-MPC evaders (not a paper preset): the published MPC preset plus
+# the evaders' soft state constraints (actor.mpc_constraints: safe,
+# marlmpc.envs.pursuit_evasion.constraints): per MPC stage a braking-distance barrier
+# towards the teammate, predicted at constant velocity, and six towards the geofence's
+# faces, with their parameters read off each evader's observation. Fine-tuned at level 10
+# from the shipped level-10 policy; from scratch set init_from: null and level: 1.
+# docs/results/constraints.md.
+env: pursuit_evasion
+init_from: pretrained/pe_mpc_256x2
+total_world_steps: 30000000
+level: 10
+actor:
+  kind: mpc
+  mpc_constraints: safe
+ppo:
+  mpc_update: linearized
+  lr_end: 1.0e-5
+  normalize_inputs: false

@@ -1,0 +1,72 @@
+"""The landing drone's state constraints ("safe"): no hard or tilted touchdowns.
+
+What the drone's MPC may carry (``AgentSpec.mpc_constraints``, chosen by
+``actor.mpc_constraints: safe``; the rover offers none under that name): per stage, a
+sink-rate envelope and a tilt envelope that both tighten with the height above the pad,
+down to the landing criteria at contact (``marlmpc.envs.landing.events``: sink slower than
+the level's ``landing_max_descent_speed``, |roll|, |pitch| below ``landing_max_tilt``).
+The shipped MPC's crashes at level 6 are mostly "too fast down" and "outside the zone"
+(``docs/results/landing.md``).
+
+The drone's MPC state is already relative to the pad centre (``env.mpc_state``), so the
+rows need no parameters from the observation (p is empty). Their form:
+
+- sink: -v_z(x_{k+1}) <= v_0 + k_v max(z(x_{k+1}) - z_c, 0), with v_0 a fraction of the
+  tightest level's touchdown limit and z_c the contact height. The thrust moves v_z within
+  one 20 ms step, so a bound on the predicted state can be held;
+- tilt: the braking-barrier condition (``marlmpc.policies.mpc_constraints``) on
+  h = t(z) - s angle - tau s rate for roll and pitch and s = +-1, with the envelope
+  t(z) = t_0 + k_t max(z - z_c, 0): the attitude answers its command one integration
+  later, so the rate enters the barrier and the condition lets h fall only by a fraction
+  gamma a step.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from marlmpc.policies.mpc_constraints import StateConstraints, barrier_condition
+
+SINK_FRACTION = 0.8
+"""v_0: this fraction of the tightest level's touchdown sink-rate limit."""
+SINK_GAIN = 1.5
+"""k_v (1/s): allowed sink rate per m above contact (0.74 m/s at 0.5 m)."""
+TILT_FRACTION = 0.8
+"""t_0: this fraction of ``landing_max_tilt``."""
+TILT_GAIN = 0.5
+"""k_t (rad/m): allowed tilt per m above contact."""
+TILT_REACTION_S = 0.05
+"""tau, s."""
+GAMMA = 0.3
+"""Barrier decay per 20 ms control step of the tilt rows."""
+
+
+def drone_constraints(cfg, levels) -> StateConstraints:
+    """The "safe" constraint set of the landing drone of ``cfg`` (a ``LandingConfig``) over
+    the curriculum ``levels`` (their tightest sink-rate limit)."""
+    v0 = SINK_FRACTION * float(np.min(np.asarray(levels.landing_max_descent_speed)))
+    t0 = TILT_FRACTION * cfg.landing_max_tilt
+    zc = cfg.contact_height
+
+    def height(x):
+        return jnp.maximum(x[2] - zc, 0.0)
+
+    def tilt_barriers(x):
+        angles, rates = x[3:5], x[9:11]
+        allowed = t0 + TILT_GAIN * height(x)
+        return jnp.concatenate(
+            [allowed - angles - TILT_REACTION_S * rates, allowed + angles + TILT_REACTION_S * rates]
+        )
+
+    def rows(x, x_next, u, p, k):
+        del u, p, k
+        sink = -x_next[8] - (v0 + SINK_GAIN * height(x_next))
+        tilt = barrier_condition(tilt_barriers(x), tilt_barriers(x_next), GAMMA)
+        return jnp.concatenate([sink[None], tilt])
+
+    def params(obs: jax.Array) -> jax.Array:
+        return jnp.zeros((obs.shape[0], 0), obs.dtype)
+
+    return StateConstraints("touchdown", rows, 0, params, soft_max=0.5)

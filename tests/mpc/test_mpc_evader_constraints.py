@@ -1,0 +1,105 @@
+"""The evaders' soft state constraints (``marlmpc.envs.pursuit_evasion.constraints``) in
+the MPC layer against IPOPT on the same soft NLP (one slack a stage), at the actor's solver
+settings (Gauss-Newton curvature)."""
+
+import casadi as cs
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from mpc_oracle import Oracle, quadrotor_f, random_problems
+
+from marlmpc.envs import make
+from marlmpc.mpc import LSCost, solve
+from marlmpc.policies.mpc_actor import make_mpc_actor
+from marlmpc.policies.mpc_constraints import Geofence, Separation
+
+
+@pytest.fixture(scope="module")
+def pe():
+    env = make("pursuit_evasion", n_worlds=4, level=10)
+    spec = env.specs["evader_0"]
+    return env, spec, spec.mpc_constraints["safe"]
+
+
+def _evader_rows_cs(cons, sep: Separation, fence):
+    """CasADi mirror of the evader rows (saturated as the MPC sees them), for IPOPT."""
+    cap = 0.9 * cons.soft_max
+
+    def brake(gap, closing, decel, tau):
+        return gap - closing * tau - cs.fmax(closing, 0) ** 2 / (2 * decel)
+
+    def h_sep(x, p, k):
+        other = p[:3] + k * sep.dt * p[3:6]
+        r = x[:3] - other
+        dist = cs.sqrt(cs.sumsqr(r) + 1e-6)
+        closing = -cs.dot(r, x[6:9] - p[3:6]) / dist
+        return brake(dist - sep.distance, closing, sep.decel, sep.reaction_s)
+
+    def h_fence(x):
+        lo = np.asarray(fence.low) + fence.margin
+        hi = np.asarray(fence.high) - fence.margin
+        decel = [fence.decel_xy, fence.decel_xy, fence.decel_z]
+        out = [brake(x[i] - lo[i], -x[6 + i], decel[i], fence.reaction_s) for i in range(3)]
+        out += [brake(hi[i] - x[i], x[6 + i], decel[i], fence.reaction_s) for i in range(3)]
+        return cs.vertcat(*out)
+
+    def rows(x, x_next, u, p, k):
+        sep_row = (1 - sep.gamma) * h_sep(x, p, k) - h_sep(x_next, p, k + 1)
+        fence_rows = (1 - fence.gamma) * h_fence(x) - h_fence(x_next)
+        return cap * cs.tanh(cs.vertcat(sep_row, fence_rows) / cap)
+
+    return rows
+
+
+def _approach_problems(count: int, seed: int):
+    """Evaders at 1 m height flying at 1-2 m/s towards a teammate 0.6-0.9 m ahead, with
+    a reference beyond it (the separation binds), float64."""
+    rng = np.random.default_rng(seed)
+    x0, yref, W, yref_N, W_N = random_problems("quadrotor", rng, count)
+    x0[:, :3] = [0.0, 0.0, 1.0]
+    x0[:, 3:6] *= 0.2
+    x0[:, 6:9] = 0.0
+    x0[:, 6] = rng.uniform(1.0, 2.0, count)
+    yref[:, :, 0], yref_N[:, 0] = 2.0, 2.0
+    yref[:, :, 2], yref_N[:, 2] = 1.0, 1.0
+    mate = np.zeros((count, 7))
+    mate[:, 0] = rng.uniform(0.6, 0.9, count)
+    mate[:, 1] = rng.uniform(-0.1, 0.1, count)
+    mate[:, 2] = 1.0
+    mate[:, 6] = 1.0
+    return (x0, yref, W, yref_N, W_N), mate
+
+
+def test_the_evader_constraints_match_ipopt_on_the_same_soft_problem(pe):
+    env, spec, cons = pe
+    actor = make_mpc_actor(spec.obs_dim, "quadrotor", spec.action_low, spec.action_high,
+                           constraints=cons)  # fmt: skip
+    sep, fence = _parts(cons)
+    oracle = Oracle(actor.ocp, quadrotor_f(), soft_cs=_evader_rows_cs(cons, sep, fence))
+    problems, mate = _approach_problems(12, seed=4)
+    with jax.enable_x64(True):
+        run = jax.jit(
+            lambda x, c, p: solve(actor.ocp, x, c, settings=actor.settings, constraint_params=p)
+        )
+        sol = run(jnp.asarray(problems[0]), LSCost(*map(jnp.asarray, problems[1:])), mate)
+        sol = jax.tree.map(np.asarray, sol)
+    binding, worst, compared = 0, 0.0, 0
+    for i in range(len(mate)):
+        u_ref, ok, g, _ = oracle.solve(Oracle.pack(*[a[i] for a in problems], mate[i]))
+        assert ok
+        binding += int(oracle.last_slacks.max() > 1e-6 or np.any(np.abs(g[0::7]) < 1e-6))
+        if sol.converged[i]:
+            compared += 1
+            worst = max(worst, np.abs(sol.u[i, 0] - u_ref[0]).max())
+    assert binding >= 6, f"the separation binds in only {binding} of 12 problems"
+    assert compared >= 6, f"only {compared} of 12 solves converged"
+    assert worst <= 1e-4, f"u0 error {worst:.3g}"
+
+
+def _parts(cons):
+    """The Separation and Geofence objects inside the env's rows (closure cells)."""
+    cells = [c.cell_contents for c in cons.rows.__closure__]
+    sep = next(c for c in cells if isinstance(c, Separation))
+    fence = next(c for c in cells if isinstance(c, Geofence))
+    return sep, fence

@@ -1,12 +1,13 @@
 """An evader flying at its teammate, closed loop on the MPC's own model: the plain MPC
 against the one with the evaders' soft state constraints (``actor.mpc_constraints: safe``).
 
-    python benchmarks/constraints_closed_loop.py [--json PATH]
+    python benchmarks/constraints_closed_loop.py [--json PATH] [--figure PATH]
 
 Four evaders at 1 m height start 1.2 m from a hovering teammate at 1, 2, 3 and 1.5 m/s (the
 last 0.15 m off the line), the MPC's position reference always 1 m further along x, for 75
 control steps of 20 ms (RK4 on the MPC model, no simulator). Reports each one's closest
-approach (m), the largest slack and the share of converged solves.
+approach (m), the largest slack and the share of converged solves; ``--figure`` draws
+the distance to the teammate over time, plain against constrained.
 """
 
 from __future__ import annotations
@@ -42,10 +43,11 @@ def fly(actor, mate, hp) -> dict:
         return jax.vmap(lambda a, b: rk4_step(actor.ocp, a, b))(x, sol.u[:, 0]), sol
 
     x, init = x0, None
-    closest, slack, converged = np.full(n, np.inf), np.zeros(n), []
+    closest, slack, converged, gaps = np.full(n, np.inf), np.zeros(n), [], []
     for _ in range(STEPS):
         x, init = step(x, init)
         gap = np.linalg.norm(np.asarray(x[:, :3] - mate[:, :3]), axis=1)
+        gaps.append(gap)
         closest = np.minimum(closest, gap)
         slack = np.maximum(slack, np.asarray(init.soft_violation))
         converged.append(np.asarray(init.converged))
@@ -53,6 +55,7 @@ def fly(actor, mate, hp) -> dict:
         "closest_m": closest.round(4).tolist(),
         "largest_slack": slack.round(4).tolist(),
         "converged": float(np.mean(converged)),
+        "gap_m": np.asarray(gaps).round(4).tolist(),
     }
 
 
@@ -70,11 +73,37 @@ def main() -> dict:
     }
 
 
+def figure(result: dict, path: str) -> None:
+    """Distance to the teammate (m) against time (s), one panel per approach speed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = 0.02 * (1 + np.arange(STEPS))
+    fig, axes = plt.subplots(1, len(SPEEDS), figsize=(12, 3), sharey=True)
+    for i, (ax, speed) in enumerate(zip(axes, SPEEDS, strict=True)):
+        for side, style in (("plain", "--"), ("safe", "-")):
+            ax.plot(t, np.asarray(result[side]["gap_m"])[:, i], style, label=side)
+        ax.axhspan(0.0, 0.3, color="0.9")
+        ax.set_title(f"{speed} m/s" + (", 0.15 m off the line" if i == 3 else ""))
+        ax.set_xlabel("time [s]")
+    axes[0].set_ylabel("distance to teammate [m]")
+    axes[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", default=None)
+    parser.add_argument("--figure", default=None)
     args = parser.parse_args()
     result = main()
+    if args.figure:
+        figure(result, args.figure)
+    for side in ("plain", "safe"):
+        result[side].pop("gap_m")
     print(json.dumps(result, indent=2))
     if args.json:
         with open(args.json, "w") as f:

@@ -24,6 +24,7 @@ def measure(preset: str, worlds: int, rollout: int, repeats: int) -> dict:
     from marlmpc.mappo.config import override
     from marlmpc.mappo.presets import load_preset
     from marlmpc.mappo.trainer import MAPPO
+    from marlmpc.resources import pretrained_dir
 
     cfg = override(
         load_preset(preset),
@@ -32,7 +33,7 @@ def measure(preset: str, worlds: int, rollout: int, repeats: int) -> dict:
     env = make(cfg.env, n_worlds=worlds, **cfg.env_kwargs)
     algo = MAPPO(env, cfg)
     ts = algo.init()
-    shipped = load_run("pretrained/pe_mpc_256x2").params
+    shipped = load_run(pretrained_dir() / "pe_mpc_256x2").params
     params = {g: {**ts.params[g], "actor": shipped[g]["actor"]} for g in ts.params}
     ts = ts.replace(params=params)
     tic = time.perf_counter()

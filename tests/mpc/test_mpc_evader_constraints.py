@@ -103,3 +103,25 @@ def _parts(cons):
     sep = next(c for c in cells if isinstance(c, Separation))
     fence = next(c for c in cells if isinstance(c, Geofence))
     return sep, fence
+
+
+@pytest.mark.slow
+def test_gradients_through_the_evader_constraints_match_ipopt_finite_differences(pe):
+    from mpc_oracle import finite_difference_error, implicit_jacobian
+
+    env, spec, cons = pe
+    actor = make_mpc_actor(spec.obs_dim, "quadrotor", spec.action_low, spec.action_high,
+                           constraints=cons)  # fmt: skip
+    sep, fence = _parts(cons)
+    oracle = Oracle(actor.ocp, quadrotor_f(), soft_cs=_evader_rows_cs(cons, sep, fence))
+    problems, mate = _approach_problems(4, seed=6)
+    J = implicit_jacobian(actor.ocp, problems, mate)
+    binding = []
+
+    def count_binding(g):
+        binding.append(oracle.last_slacks.max() > 1e-6 or bool(np.any(np.abs(g[0::7]) < 1e-6)))
+
+    worst, compared, skipped = finite_difference_error(oracle, problems, J, count_binding, mate)
+    assert sum(binding) >= 2, f"the separation binds in {sum(binding)} of 4 problems"
+    assert compared >= 200 and skipped <= 0.1 * (compared + skipped)
+    assert worst <= 1e-4, f"max |du0/dp - FD| = {worst:.3g}"

@@ -53,6 +53,37 @@ def _timed(fn, args, repeats: int) -> float:
     return float(np.median(times))
 
 
+def hessian_cost(soft, x0, cost, hp, repeats: int) -> dict:
+    """The exact Lagrangian Hessian of the backward pass: over every variable (controls and
+    slacks) against the controls' block alone (``condense.lagrangian_hessian``; the
+    slacks' rows and columns are zero), at random iterates, in one process."""
+    import functools
+
+    from marlmpc.mpc import condense
+
+    batch, n, m = x0.shape[0], soft.n_vars, condense.n_general(soft)
+    N, ny = soft.horizon, soft.nx + soft.nu
+    rng = np.random.default_rng(0)
+    v = jnp.asarray(rng.uniform(-0.5, 0.5, (batch, n)), jnp.float32)
+    params = condense.Params(
+        x0=x0,
+        yref=jnp.broadcast_to(cost.yref, (batch, N, ny)),
+        W=jnp.broadcast_to(cost.W, (batch, N, ny)),
+        yref_N=jnp.broadcast_to(cost.yref_N, (batch, soft.nx)),
+        W_N=jnp.broadcast_to(cost.W_N, (batch, soft.nx)),
+        hp=hp,
+    )
+    c = jnp.ones((batch,), jnp.float32)
+    z = jnp.asarray(rng.uniform(0, 1, (batch, m)), jnp.float32)
+    full = jax.jit(jax.vmap(jax.jacfwd(jax.jacfwd(functools.partial(condense.lagrangian, soft)))))
+    block = jax.jit(jax.vmap(functools.partial(condense.lagrangian_hessian, soft)))
+    a, b = full(v, params, c, z), block(v, params, c, z)
+    diff = float(jnp.max(jnp.abs(0.5 * (a + jnp.swapaxes(a, 1, 2)) - b)))
+    t_full = _timed(full, (v, params, c, z), repeats)
+    t_block = _timed(block, (v, params, c, z), repeats)
+    return {"full_s": t_full, "block_s": t_block, "ratio": t_full / t_block, "max_diff": diff}
+
+
 def main(repeats: int = 20, batch: int = 256) -> dict:
     ocp, x0, cost = _problems("quadrotor", batch, jnp.float32)
     x0 = x0.at[:, 2].set(1.0)  # inside the fence's height band
@@ -95,6 +126,7 @@ def main(repeats: int = 20, batch: int = 256) -> dict:
         "max_iterations": int(jnp.max(sol_gn.iterations)),
         "max_control_difference": float(jnp.max(jnp.abs(sol_gn.u - sol.u))),
     }
+    out["hessian"] = hessian_cost(soft, x0, cost, hp, repeats)
     plain_sol = jax.jit(lambda x, c: solve(ocp, x, c))(x0, cost)
     out["median_iterations_plain"] = float(jnp.median(plain_sol.iterations))
     return out

@@ -168,6 +168,26 @@ def lagrangian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.Array) ->
     return c * cost + jnp.dot(z, g)
 
 
+def lagrangian_hessian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.Array) -> jax.Array:
+    """Exact Hessian (n, n) of ``lagrangian`` in v (n,), symmetrized.
+
+    Forward over forward: for these small n it compiles ~8x faster than jax.hessian. The
+    slacks enter the Lagrangian linearly (the penalty rho t, the rows soft - t), so their
+    rows and columns are zero: only the controls' block is differentiated, (N nu)^2
+    directions instead of n^2.
+    """
+    nc = ocp.n_controls
+
+    def of_controls(vu):
+        return lagrangian(ocp, jnp.concatenate([vu, v[nc:]]), p, c, z)
+
+    block = jax.jacfwd(jax.jacfwd(of_controls))(v[:nc])
+    block = 0.5 * (block + block.T)
+    if v.shape[0] == nc:
+        return block
+    return jnp.zeros((v.shape[0], v.shape[0]), v.dtype).at[:nc, :nc].set(block)
+
+
 def constraints(ocp: OCP, v: jax.Array, p: Params) -> jax.Array:
     """General inequality values (m,) at the scaled vector v (n,)."""
     u = controls(ocp, v)

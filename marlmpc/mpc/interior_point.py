@@ -129,10 +129,7 @@ def lagrangian_hessians(
     least H (so it is positive semidefinite and no worse conditioned).
     """
 
-    lagrangian = functools.partial(condense.lagrangian, ocp)
-    # Forward over forward: for these small n it compiles ~8x faster than jax.hessian.
-    exact = jax.vmap(jax.jacfwd(jax.jacfwd(lagrangian)))(v, params, scale, z_g)
-    exact = 0.5 * (exact + jnp.swapaxes(exact, 1, 2))
+    exact = jax.vmap(functools.partial(condense.lagrangian_hessian, ocp))(v, params, scale, z_g)
     lam, vec = jnp.linalg.eigh(exact - H)
     return H + jnp.einsum("bij,bj,bkj->bik", vec, jnp.maximum(lam, 0.0), vec), exact
 

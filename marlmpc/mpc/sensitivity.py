@@ -41,11 +41,7 @@ def params_cotangent(
     eps = settings.regularization(dtype)
     z_g = z[:, 2 * n :]
 
-    # Forward over forward, as in the interior point: it compiles faster than jax.hessian
-    # (reverse over forward) at these small n, to the same values.
-    lagrangian = functools.partial(condense.lagrangian, ocp)
-    hess = jax.vmap(jax.jacfwd(jax.jacfwd(lagrangian)))(v, params, scale, z_g)
-    hess = 0.5 * (hess + jnp.swapaxes(hess, 1, 2))
+    hess = jax.vmap(functools.partial(condense.lagrangian_hessian, ocp))(v, params, scale, z_g)
     jac_g = jax.vmap(jax.jacfwd(lambda vi, pi: condense.constraints(ocp, vi, pi)))(v, params)
     norm = jnp.maximum(jnp.linalg.norm(jac_g, axis=2), 1e-12)  # (B, m)
     rows = interior_point._Rows(jac_g / norm[:, :, None], n)

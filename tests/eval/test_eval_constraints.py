@@ -3,8 +3,10 @@ constraints, the steps whose solve violated them (``evaluate.solver_report``).""
 
 import shutil
 
+import numpy as np
+
 from marlmpc.cli.tasks import solver_line
-from marlmpc.eval.evaluate import evaluate_run
+from marlmpc.eval.evaluate import evaluate_run, solver_report
 from marlmpc.resources import pretrained_dir
 
 
@@ -25,6 +27,7 @@ def test_an_evaluation_reports_the_mpc_solves_and_constraint_violations(tmp_path
     assert 0 <= mpc["constraint_violated"] <= mpc["constrained_steps"]
     assert mpc["constraint_violated_share"] == mpc["constraint_violated"] / mpc["steps"]
     assert "state constraints violated in" in solver_line(mpc)
-    plain_report, _ = evaluate_run(plain, episodes=2, level=10, seed=3)
-    assert "constrained_steps" not in plain_report["mpc"]
-    assert plain_report["mpc"]["steps"] > 0
+    # Without constraints the report counts the solves alone; without MPC actors, nothing.
+    counts = {"mpc_steps": np.array([5, 7]), "mpc_nonconverged": np.array([0, 1])}
+    assert solver_report(counts) == {"mpc": {"steps": 12, "nonconverged": 1}}
+    assert solver_report({"captures": np.array([1])}) == {}

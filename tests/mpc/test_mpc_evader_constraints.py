@@ -10,16 +10,23 @@ import pytest
 from mpc_oracle import Oracle, quadrotor_f, random_problems
 
 from marlmpc.envs import make
+from marlmpc.envs.pursuit_evasion.constraints import evader_barriers
 from marlmpc.mpc import LSCost, solve
 from marlmpc.policies.mpc_actor import make_mpc_actor
-from marlmpc.policies.mpc_constraints import Geofence, Separation
+from marlmpc.policies.mpc_constraints import Separation
 
 
 @pytest.fixture(scope="module")
-def pe():
+def evader():
+    """(the constrained evader actor, IPOPT on its soft NLP with the CasADi mirror rows)."""
     env = make("pursuit_evasion", n_worlds=4, level=10)
     spec = env.specs["evader_0"]
-    return env, spec, spec.mpc_constraints["safe"]
+    cons = spec.mpc_constraints["safe"]
+    actor = make_mpc_actor(spec.obs_dim, "quadrotor", spec.action_low, spec.action_high,
+                           constraints=cons)  # fmt: skip
+    sep, fence = evader_barriers(env.cfg, env.levels)
+    oracle = Oracle(actor.ocp, quadrotor_f(), soft_cs=_evader_rows_cs(cons, sep, fence))
+    return actor, oracle
 
 
 def _evader_rows_cs(cons, sep: Separation, fence):
@@ -71,12 +78,8 @@ def _approach_problems(count: int, seed: int):
     return (x0, yref, W, yref_N, W_N), mate
 
 
-def test_the_evader_constraints_match_ipopt_on_the_same_soft_problem(pe):
-    env, spec, cons = pe
-    actor = make_mpc_actor(spec.obs_dim, "quadrotor", spec.action_low, spec.action_high,
-                           constraints=cons)  # fmt: skip
-    sep, fence = _parts(cons)
-    oracle = Oracle(actor.ocp, quadrotor_f(), soft_cs=_evader_rows_cs(cons, sep, fence))
+def test_the_evader_constraints_match_ipopt_on_the_same_soft_problem(evader):
+    actor, oracle = evader
     problems, mate = _approach_problems(12, seed=4)
     with jax.enable_x64(True):
         run = jax.jit(
@@ -97,23 +100,11 @@ def test_the_evader_constraints_match_ipopt_on_the_same_soft_problem(pe):
     assert worst <= 1e-4, f"u0 error {worst:.3g}"
 
 
-def _parts(cons):
-    """The Separation and Geofence objects inside the env's rows (closure cells)."""
-    cells = [c.cell_contents for c in cons.rows.__closure__]
-    sep = next(c for c in cells if isinstance(c, Separation))
-    fence = next(c for c in cells if isinstance(c, Geofence))
-    return sep, fence
-
-
 @pytest.mark.slow
-def test_gradients_through_the_evader_constraints_match_ipopt_finite_differences(pe):
+def test_gradients_through_the_evader_constraints_match_ipopt_finite_differences(evader):
     from mpc_oracle import finite_difference_error, implicit_jacobian
 
-    env, spec, cons = pe
-    actor = make_mpc_actor(spec.obs_dim, "quadrotor", spec.action_low, spec.action_high,
-                           constraints=cons)  # fmt: skip
-    sep, fence = _parts(cons)
-    oracle = Oracle(actor.ocp, quadrotor_f(), soft_cs=_evader_rows_cs(cons, sep, fence))
+    actor, oracle = evader
     problems, mate = _approach_problems(4, seed=6)
     J = implicit_jacobian(actor.ocp, problems, mate)
     binding = []

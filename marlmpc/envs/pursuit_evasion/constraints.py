@@ -33,10 +33,10 @@ GAMMA = 0.2
 """Barrier decay per 20 ms control step: an obstacle's barrier may fall by a fifth a step."""
 
 
-def evader_constraints(cfg, levels, layout: dict[str, slice]) -> StateConstraints:
-    """The "safe" constraint set of an evader of ``cfg`` (a ``PursuitEvasionConfig``) over
-    the curriculum ``levels`` (their largest evader collision distance), reading
-    observations laid out as ``layout`` (``env.OBS_LAYOUT``)."""
+def evader_barriers(cfg, levels) -> tuple[Separation, Geofence]:
+    """The teammate separation and the geofence of an evader of ``cfg`` (a
+    ``PursuitEvasionConfig``) over the curriculum ``levels`` (their largest evader
+    collision distance): the pieces the "safe" rows are made of."""
     dt = 1.0 / cfg.control_freq
     decel_xy = attitude_braking(cfg.evader_tilt_limit)
     thrust_margin = min(1.0 - cfg.evader_thrust_range[0], cfg.evader_thrust_range[1] - 1.0)
@@ -56,6 +56,13 @@ def evader_constraints(cfg, levels, layout: dict[str, slice]) -> StateConstraint
         reaction_s=REACTION_S,
         gamma=GAMMA,
     )
+    return separation, fence
+
+
+def evader_constraints(cfg, levels, layout: dict[str, slice]) -> StateConstraints:
+    """The "safe" constraint set of an evader (``evader_barriers``), reading observations
+    laid out as ``layout`` (``env.OBS_LAYOUT``)."""
+    separation, fence = evader_barriers(cfg, levels)
 
     def rows(x, x_next, u, p, k):
         del u
@@ -69,4 +76,4 @@ def evader_constraints(cfg, levels, layout: dict[str, slice]) -> StateConstraint
         me_second = obs[:, second_bit : second_bit + 1] > 0.5
         return jnp.where(me_second, obs[:, block_0], obs[:, block_1])
 
-    return StateConstraints("evader safety", rows, 7, params, dt=dt)
+    return StateConstraints("evader safety", rows, 7, params, dt=separation.dt)

@@ -98,6 +98,11 @@ class ActorConfig:
     'safe' for the drone, none for the rover), whose parameters
     the MPC reads off each agent's observation (``marlmpc.policies.mpc_constraints``).
     None, the published setting: input bounds alone."""
+    mpc_constraint_penalty: float | None = None
+    """MPC actors with ``mpc_constraints`` only: the soft constraints' exact-penalty slope
+    per unit of slack (``StateConstraints.penalty``; None: the constraint set's own). The
+    penalty holds a row only while it exceeds the row's multiplier, which the learned cost
+    weights set; too large a penalty stalls the interior point."""
     mpc_cost: Annotated[dict[str, dict[str, Any]] | None, tyro.conf.Suppress] = None
     """Changes to the MPC actors' published cost parameterization, set in a preset (YAML),
     not on the command line (``marlmpc.policies.mpc_cost.DEFAULT_COSTS``):

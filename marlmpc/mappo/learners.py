@@ -12,6 +12,8 @@ The statistics are not trained by the optimizer: MAPPO merges each rollout into 
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -48,7 +50,9 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
     """
     if config.kind == "mlp" and config.mpc_delay_steps:
         raise ValueError("actor.mpc_delay_steps is a setting of MPC actors; an MLP has no model")
-    if config.kind == "mlp" and config.mpc_constraints is not None:
+    if config.kind == "mlp" and (
+        config.mpc_constraints is not None or config.mpc_constraint_penalty is not None
+    ):
         raise ValueError("actor.mpc_constraints is a setting of MPC actors; an MLP has no model")
     if config.kind == "mpc" and config.mlp_mean != "linear":
         raise ValueError("actor.mlp_mean is a setting of MLP actors; the MPC bounds its own")
@@ -92,7 +96,7 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
             iterations=config.mpc_iterations,
             cost_overrides=config.mpc_cost,
             delay_steps=config.mpc_delay_steps,
-            constraints=_constraints(config.mpc_constraints, spec),
+            constraints=_constraints(config.mpc_constraints, spec, config.mpc_constraint_penalty),
         )
         if actor.ocp.nx != spec.mpc_state_dim:
             raise ValueError(
@@ -111,10 +115,17 @@ def _context(actor, obs: dict, stack) -> dict:
     return {"context": stack(obs)}
 
 
-def _constraints(name: str | None, spec: AgentSpec):
-    """The agent's constraint set ``name`` (``AgentSpec.mpc_constraints``), or None (also
-    where the env offers the name with None: that agent carries none under it)."""
+def _constraints(name: str | None, spec: AgentSpec, penalty: float | None = None):
+    """The agent's constraint set ``name`` (``AgentSpec.mpc_constraints``) with its penalty
+    replaced by ``penalty`` unless None, or None (also where the env offers the name with
+    None: that agent carries none under it)."""
+    if penalty is not None and not (math.isfinite(penalty) and penalty > 0):
+        raise ValueError(f"actor.mpc_constraint_penalty must be positive and finite, got {penalty}")
     if name is None:
+        if penalty is not None:
+            raise ValueError(
+                "actor.mpc_constraint_penalty weighs soft constraints; set actor.mpc_constraints"
+            )
         return None
     offered = spec.mpc_constraints or {}
     if name not in offered:
@@ -122,7 +133,10 @@ def _constraints(name: str | None, spec: AgentSpec):
         raise ValueError(
             f"actor.mpc_constraints: this env offers no constraint set {name!r}; offered: {known}"
         )
-    return offered[name]
+    chosen = offered[name]
+    if chosen is None or penalty is None:
+        return chosen
+    return dataclasses.replace(chosen, penalty=float(penalty))
 
 
 def _check_cost_groups(overrides: dict | None, specs: tuple[AgentSpec, ...]) -> None:

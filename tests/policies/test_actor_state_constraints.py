@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from marlmpc.envs import make
+from marlmpc.envs.pursuit_evasion.constraints import PENALTY
 from marlmpc.mappo.config import ActorConfig
 from marlmpc.mappo.learners import make_actor
 from marlmpc.mpc import LSCost, solve
@@ -96,6 +97,12 @@ def test_ill_posed_constraint_settings_are_refused_naming_the_problem(pe):
         make_actor(ActorConfig(kind="mlp", mpc_constraints="safe"), spec)
     with pytest.raises(ValueError, match=r"assume an MPC step of 0.02 s, the actor's is 0.05"):
         make_actor(ActorConfig(kind="mpc", mpc_constraints="safe", mpc_dt=0.05), spec)
+    with pytest.raises(ValueError, match="mpc_constraint_penalty must be positive"):
+        make_actor(ActorConfig(kind="mpc", mpc_constraints="safe", mpc_constraint_penalty=0), spec)
+    with pytest.raises(ValueError, match="set actor.mpc_constraints"):
+        make_actor(ActorConfig(kind="mpc", mpc_constraint_penalty=50.0), spec)
+    with pytest.raises(ValueError, match="a setting of MPC actors"):
+        make_actor(ActorConfig(kind="mlp", mpc_constraint_penalty=50.0), spec)
     bad = dataclasses.replace(cons, params=lambda obs: obs[:, :3])
     with pytest.raises(ValueError, match=r"params returns \(2, 3\).*must return \(2, 7\)"):
         make_mpc_actor(spec.obs_dim, "quadrotor", spec.action_low, spec.action_high,
@@ -109,6 +116,11 @@ def test_the_published_actor_has_no_constraints_and_the_safe_one_reports_violati
     plain = make_actor(ActorConfig(kind="mpc"), spec)
     assert plain.constraints is None and plain.ocp.soft is None
     safe = make_actor(ActorConfig(kind="mpc", mpc_constraints="safe"), spec)
+    assert safe.ocp.soft_penalty == PENALTY
+    weaker = make_actor(
+        ActorConfig(kind="mpc", mpc_constraints="safe", mpc_constraint_penalty=30.0), spec
+    )
+    assert weaker.constraints.penalty == weaker.ocp.soft_penalty == 30.0
     obs, state = env.reset(jax.random.key(1))
     params = safe.init(jax.random.key(2))
     x0 = env.mpc_state(state)["evader_0"]

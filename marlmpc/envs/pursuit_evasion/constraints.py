@@ -31,6 +31,11 @@ REACTION_S = 0.1
 """Reaction time of the braking barriers: about the so_rpy attitude response's rise time."""
 GAMMA = 0.2
 """Barrier decay per 20 ms control step: an obstacle's barrier may fall by a fifth a step."""
+PENALTY = 300.0
+"""Exact-penalty slope of the rows. The learned cost weights can outweigh a small one: the
+evaders fine-tuned at level 10 with 10 (4.26M world-steps), evaluated on the same 100
+episodes (seed 1) with 10 / 100 / 300 / 1,000, lost 3 / 2 / 1 / 0 evaders to the ground
+with 0 / 2 / 16 / 464 of ~16,900 solves not converged and the same 86-88 % wins."""
 
 
 def evader_barriers(cfg, levels) -> tuple[Separation, Geofence]:
@@ -76,4 +81,4 @@ def evader_constraints(cfg, levels, layout: dict[str, slice]) -> StateConstraint
         me_second = obs[:, second_bit : second_bit + 1] > 0.5
         return jnp.where(me_second, obs[:, block_0], obs[:, block_1])
 
-    return StateConstraints("evader safety", rows, 7, params, dt=separation.dt)
+    return StateConstraints("evader safety", rows, 7, params, penalty=PENALTY, dt=separation.dt)

@@ -61,18 +61,9 @@ def hessian_cost(soft, x0, cost, hp, repeats: int) -> dict:
 
     from marlmpc.mpc import condense
 
-    batch, n, m = x0.shape[0], soft.n_vars, condense.n_general(soft)
-    N, ny = soft.horizon, soft.nx + soft.nu
-    rng = np.random.default_rng(0)
-    v = jnp.asarray(rng.uniform(-0.5, 0.5, (batch, n)), jnp.float32)
-    params = condense.Params(
-        x0=x0,
-        yref=jnp.broadcast_to(cost.yref, (batch, N, ny)),
-        W=jnp.broadcast_to(cost.W, (batch, N, ny)),
-        yref_N=jnp.broadcast_to(cost.yref_N, (batch, soft.nx)),
-        W_N=jnp.broadcast_to(cost.W_N, (batch, soft.nx)),
-        hp=hp,
-    )
+    params, v = _iterates(soft, x0, cost, hp)
+    batch, m = x0.shape[0], condense.n_general(soft)
+    rng = np.random.default_rng(1)
     c = jnp.ones((batch,), jnp.float32)
     z = jnp.asarray(rng.uniform(0, 1, (batch, m)), jnp.float32)
     full = jax.jit(jax.vmap(jax.jacfwd(jax.jacfwd(functools.partial(condense.lagrangian, soft)))))
@@ -82,6 +73,47 @@ def hessian_cost(soft, x0, cost, hp, repeats: int) -> dict:
     t_full = _timed(full, (v, params, c, z), repeats)
     t_block = _timed(block, (v, params, c, z), repeats)
     return {"full_s": t_full, "block_s": t_block, "ratio": t_full / t_block, "max_diff": diff}
+
+
+def linearization_cost(soft, x0, cost, hp, repeats: int) -> dict:
+    """The Gauss-Newton model's linearization: forward-mode over every variable (controls
+    and slacks) against the controls alone with the slacks' constant columns
+    (``condense.gauss_newton``), at random iterates, in one process."""
+    from marlmpc.mpc import condense
+
+    params, v = _iterates(soft, x0, cost, hp)
+
+    def outputs(w, p):
+        u = condense.controls(soft, w)
+        xs = condense.rollout(soft, p.x0, u)
+        g = condense.general_constraints(soft, xs, u, condense.slacks(soft, w), p.hp)
+        return jnp.concatenate([xs[1:].reshape(-1), g])
+
+    every = jax.jit(jax.vmap(jax.jacfwd(outputs)))
+    controls = jax.jit(jax.vmap(lambda w, p: condense.gauss_newton(soft, w, p)[3]))
+    n_x = soft.horizon * soft.nx
+    diff = float(jnp.max(jnp.abs(every(v, params)[:, n_x:] - controls(v, params))))
+    t_every = _timed(every, (v, params), repeats)
+    t_model = _timed(controls, (v, params), repeats)
+    return {"every_variable_s": t_every, "gauss_newton_model_s": t_model, "max_diff": diff}
+
+
+def _iterates(soft, x0, cost, hp):
+    """Params of the batch and random scaled iterates v (B, n) of the soft problem."""
+    from marlmpc.mpc import condense
+
+    batch, N, ny = x0.shape[0], soft.horizon, soft.nx + soft.nu
+    params = condense.Params(
+        x0=x0,
+        yref=jnp.broadcast_to(cost.yref, (batch, N, ny)),
+        W=jnp.broadcast_to(cost.W, (batch, N, ny)),
+        yref_N=jnp.broadcast_to(cost.yref_N, (batch, soft.nx)),
+        W_N=jnp.broadcast_to(cost.W_N, (batch, soft.nx)),
+        hp=hp,
+    )
+    rng = np.random.default_rng(0)
+    v = jnp.asarray(rng.uniform(-0.5, 0.5, (batch, soft.n_vars)), jnp.float32)
+    return params, v
 
 
 def main(repeats: int = 20, batch: int = 256) -> dict:
@@ -127,6 +159,7 @@ def main(repeats: int = 20, batch: int = 256) -> dict:
         "max_control_difference": float(jnp.max(jnp.abs(sol_gn.u - sol.u))),
     }
     out["hessian"] = hessian_cost(soft, x0, cost, hp, repeats)
+    out["linearization"] = linearization_cost(soft, x0, cost, hp, repeats)
     plain_sol = jax.jit(lambda x, c: solve(ocp, x, c))(x0, cost)
     out["median_iterations_plain"] = float(jnp.median(plain_sol.iterations))
     return out

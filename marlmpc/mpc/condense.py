@@ -129,6 +129,19 @@ def general_constraints(
     return jnp.concatenate(parts, axis=1).reshape(-1)
 
 
+def slack_jacobian(ocp: OCP) -> np.ndarray:
+    """(N nx + m, n - N nu) derivative of the predicted states x_1..x_N and the general
+    constraints in the scaled slacks: zero but for each stage's soft rows, which fall by
+    ``soft_max / 2`` per unit of their stage's scaled slack (``slacks``)."""
+    n_x, m, ns = ocp.horizon * ocp.nx, n_general(ocp), ocp.n_soft
+    per_stage = m // ocp.horizon
+    jac = np.zeros((n_x + m, ocp.n_vars - ocp.n_controls))
+    for k in range(ocp.horizon):
+        first = n_x + k * per_stage + per_stage - ns
+        jac[first : first + ns, k] = -0.5 * ocp.soft_max
+    return jac
+
+
 def constant_jacobian(ocp: OCP) -> np.ndarray | None:
     """(m, n) Jacobian of the general constraints in v when they are linear in u alone."""
     a, b, _, _ = _linear_rows(ocp)
@@ -198,13 +211,16 @@ def gauss_newton(ocp: OCP, v: jax.Array, p: Params):
     """Gauss-Newton model at v: (gradient (n,), Hessian (n, n), constraints g (m,), G (m, n)).
 
     The gradient is exact; the Hessian drops second derivatives of the dynamics, of h and
-    of the soft rows (the slacks enter linearly: no curvature of their own).
+    of the soft rows (the slacks enter linearly: no curvature of their own). Only the
+    controls are differentiated: the slacks' columns are constant (``slack_jacobian``).
     """
     nx, N = ocp.nx, ocp.horizon
+    nc = ocp.n_controls
     _, half = scaling(ocp, v.dtype)
     jac_g = constant_jacobian(ocp)
 
-    def outputs(w):
+    def outputs(vu):
+        w = jnp.concatenate([vu, v[nc:]])
         u = controls(ocp, w)
         xs = rollout(ocp, p.x0, u)
         if jac_g is None:
@@ -213,8 +229,10 @@ def gauss_newton(ocp: OCP, v: jax.Array, p: Params):
             g = jnp.zeros((0,), w.dtype)
         return jnp.concatenate([xs[1:].reshape(-1), g])
 
-    out, lin = jax.linearize(outputs, v)
-    jac = jax.vmap(lin, in_axes=1, out_axes=1)(jnp.eye(v.shape[0], dtype=v.dtype))
+    out, lin = jax.linearize(outputs, v[:nc])
+    jac = jax.vmap(lin, in_axes=1, out_axes=1)(jnp.eye(nc, dtype=v.dtype))
+    if v.shape[0] > nc:
+        jac = jnp.concatenate([jac, jnp.asarray(slack_jacobian(ocp), v.dtype)], axis=1)
     n_x = N * nx
     xs_next = out[:n_x].reshape(N, nx)
     jx = jac[:n_x]

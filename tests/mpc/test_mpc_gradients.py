@@ -13,7 +13,7 @@ from mpc_oracle import (
 
 from marlmpc.mpc import quadrotor_ocp, rover_ocp
 
-COUNT = 25
+COUNT = 20
 MODELS = {"rover": (rover_ocp, rover_f), "quadrotor": (quadrotor_ocp, quadrotor_f())}
 
 

@@ -28,6 +28,7 @@ nav:
       - landing_mpc: policies/landing_mpc.md
       - landing_mlp_256x2: policies/landing_mlp_256x2.md
       - pe_mpc_256x2: policies/pe_mpc_256x2.md
+      - pe_mpc_safe_256x2: policies/pe_mpc_safe_256x2.md
       - pe_mlp_512x2: policies/pe_mlp_512x2.md
   - Reproduction:
       - "Pursuit-evasion": results/pursuit_evasion.md

@@ -6,7 +6,8 @@ episodes (seed 1: 500 pursuit-evasion episodes, 200 landing trials); here 64 oth
 episodes (seed 0) must reach that figure minus 3 binomial standard deviations of a
 64-episode rate, sqrt(p (1 - p) / 64): a fresh draw of episodes, not the same ones, so only
 a policy that got worse fails. The robust landing policies are held to their transfer-world
-rate too (``marlmpc eval --transfer``).
+rate too (``marlmpc eval --transfer``), the constrained evaders to their share of
+self-inflicted deaths.
 """
 
 import math
@@ -25,6 +26,7 @@ EPISODES = 64
 # name: (env's success key in the outcome table, level, quoted rate)
 SHIPPED = {
     "pe_mpc_256x2": ("evader_win_rate", 10, 0.816),
+    "pe_mpc_safe_256x2": ("evader_win_rate", 10, 0.866),
     "pe_mlp_512x2": ("evader_win_rate", 10, 0.782),
     "landing_mpc": ("landing_rate", 6, 0.805),
     "landing_mlp_256x2": ("landing_rate", 6, 0.985),
@@ -39,7 +41,11 @@ def test_every_shipped_policy_is_tested():
 # Compiled with XLA's optimizations on: the pursuit-evasion evaluations, whose running
 # dominates. The landing ones took longer that way (cold, one loaded core: MPC 124 s on,
 # 87 s off; MLP 24 s, 22 s).
-OPTIMIZED = {"pe_mpc_256x2", "pe_mlp_512x2"}
+OPTIMIZED = {"pe_mpc_256x2", "pe_mpc_safe_256x2", "pe_mlp_512x2"}
+
+SELF_INFLICTED = {"pe_mpc_safe_256x2": 0.01}
+"""Largest share of evaders lost to teammate collisions or the boundary, for the evaders
+with state constraints (issue 31's target; quoted: 0 of 1,000, docs/results/constraints.md)."""
 
 
 @pytest.mark.slow
@@ -52,6 +58,10 @@ def test_shipped_policy_reaches_its_quoted_rate(name):
     report, _ = evaluate_run(PRETRAINED / name, episodes=EPISODES, level=level, seed=0)
     assert report["level"] == level
     _assert_reaches(report["table"][key], quoted)
+    if name in SELF_INFLICTED:
+        table, evaders, target = report["table"], 2 * EPISODES, SELF_INFLICTED[name]
+        share = (table["evader_collisions"] + table["boundary"]) / evaders
+        assert share <= target + 3 * math.sqrt(target * (1 - target) / evaders), table
 
 
 @pytest.mark.slow

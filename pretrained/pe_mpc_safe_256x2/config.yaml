@@ -6,8 +6,8 @@ level: 10
 curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
-total_world_steps: 10000000
-max_minutes: 100.0
+total_world_steps: 12000000
+max_minutes: 75.0
 stop_level: null
 stop_world_steps: null
 init_from: pretrained/pe_mpc_256x2

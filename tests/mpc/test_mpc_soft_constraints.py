@@ -157,3 +157,26 @@ def test_an_ill_posed_soft_constraint_is_refused_naming_the_problem():
     with pytest.raises(ValueError, match="has no soft constraints"):
         plain = OCP(rover_dynamics(X3), NX, NU, 0.1, 5, *action_bounds())
         solve(plain, x0, cost, constraint_params=jnp.zeros(3))
+
+
+def test_the_gauss_newton_model_differentiates_every_row_kind_exactly():
+    """Linear (wheel-limit), h and two soft rows a stage: the model's constraint Jacobian,
+    from the controls' directions and the slacks' constant columns, is the generic one."""
+    import dataclasses
+
+    from marlmpc.mpc import condense
+
+    two = lambda x, x_next, u, p, k: jnp.concatenate([_cbf(x, x_next, u, p, k), x_next[:1] - 1.0])  # noqa: E731
+    disk = lambda x, u: jnp.atleast_1d(0.04 - jnp.sum((x[:2] - 0.3) ** 2))  # noqa: E731
+    ocp = dataclasses.replace(_ocp(soft=two), h=disk)
+    problems, hp = _problems(3, seed=2)
+    with jax.enable_x64(True):
+        params = condense.Params(*map(jnp.asarray, problems), hp=jnp.asarray(hp))
+        v = jnp.asarray(np.random.default_rng(0).uniform(-0.9, 0.9, (3, ocp.n_vars)))
+        _, _, g, G = jax.vmap(lambda vi, pi: condense.gauss_newton(ocp, vi, pi))(v, params)
+        generic = jax.vmap(jax.jacfwd(lambda vi, pi: condense.constraints(ocp, vi, pi)))
+        np.testing.assert_allclose(G, generic(v, params), atol=1e-12)
+        np.testing.assert_allclose(
+            g, jax.vmap(lambda vi, pi: condense.constraints(ocp, vi, pi))(v, params), atol=1e-12
+        )
+    assert G.shape[2] == ocp.n_controls + ocp.horizon

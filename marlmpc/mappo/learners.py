@@ -50,10 +50,9 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
     """
     if config.kind == "mlp" and config.mpc_delay_steps:
         raise ValueError("actor.mpc_delay_steps is a setting of MPC actors; an MLP has no model")
-    if config.kind == "mlp" and (
-        config.mpc_constraints is not None or config.mpc_constraint_penalty is not None
-    ):
-        raise ValueError("actor.mpc_constraints is a setting of MPC actors; an MLP has no model")
+    for field in ("mpc_constraints", "mpc_constraint_penalty"):
+        if config.kind == "mlp" and getattr(config, field) is not None:
+            raise ValueError(f"actor.{field} is a setting of MPC actors; an MLP has no model")
     if config.kind == "mpc" and config.mlp_mean != "linear":
         raise ValueError("actor.mlp_mean is a setting of MLP actors; the MPC bounds its own")
     log_std = spec.log_std_init if config.log_std_init is None else config.log_std_init

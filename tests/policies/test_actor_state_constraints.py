@@ -101,7 +101,7 @@ def test_ill_posed_constraint_settings_are_refused_naming_the_problem(pe):
         make_actor(ActorConfig(kind="mpc", mpc_constraints="safe", mpc_constraint_penalty=0), spec)
     with pytest.raises(ValueError, match="set actor.mpc_constraints"):
         make_actor(ActorConfig(kind="mpc", mpc_constraint_penalty=50.0), spec)
-    with pytest.raises(ValueError, match="a setting of MPC actors"):
+    with pytest.raises(ValueError, match="mpc_constraint_penalty is a setting of MPC actors"):
         make_actor(ActorConfig(kind="mlp", mpc_constraint_penalty=50.0), spec)
     bad = dataclasses.replace(cons, params=lambda obs: obs[:, :3])
     with pytest.raises(ValueError, match=r"params returns \(2, 3\).*must return \(2, 7\)"):

@@ -1,15 +1,31 @@
-# Constraint-aware MA-AC-MPC landing (not a paper preset): the published landing MPC
-# preset plus the drone's soft state constraints (actor.mpc_constraints: safe,
+# Constraint-aware robust MA-AC-MPC landing (not a paper preset): the robust landing preset
+# (landing_mpc_robust: the perturbed training world, the state estimator, one step of delay
+# compensation) plus the drone's soft state constraints (actor.mpc_constraints: safe,
 # marlmpc.envs.landing.constraints): a sink-rate and a tilt envelope that tighten with the
 # height above the pad down to the landing criteria. The rover's MPC carries none.
-# Fine-tuned at level 6 from the shipped level-6 policy. docs/results/constraints.md.
+# Fine-tuned at level 6 from the shipped robust policy. docs/results/constraints.md.
 env: landing
-init_from: pretrained/landing_mpc
+env_kwargs:
+  transfer:
+    mass_error: 0.15
+    thrust_error: 0.075
+    latency_steps: 2
+    latency_min_steps: 0
+    position_noise: 0.0015
+    attitude_noise: 0.015
+    velocity_noise: 0.03
+    heading_noise: 0.015
+    yaw_rate_noise: 0.03
+    accel_noise: 0.075
+    wheel_speed_error: 0.075
+init_from: pretrained/landing_mpc_robust
 level: 6
 total_world_steps: 30000000
 actor:
   kind: mpc
+  mpc_delay_steps: 1
   mpc_constraints: safe
 ppo:
   mpc_update: linearized
+  lr: 1.0e-4
   lr_end: 1.0e-5

@@ -29,10 +29,21 @@ import numpy as np
 
 from marlmpc.policies.mpc_constraints import StateConstraints, barrier_condition
 
-SINK_FRACTION = 0.8
-"""v_0: this fraction of the tightest level's touchdown sink-rate limit."""
-SINK_GAIN = 1.5
-"""k_v (1/s): allowed sink rate per m above contact (0.74 m/s at 0.5 m)."""
+SINK_FRACTION = 0.2
+"""v_0: this fraction of the tightest level's touchdown sink-rate limit (0.01 m/s).
+
+The margin below the limit is for what the MPC's model does not know: in the transfer
+world (``marlmpc.envs.landing.transfer``), with the drone's mass and thrust errors, latency
+and estimated state, the true sink in the last 0.1 s before a hard touchdown ran up to
+0.07 m/s past the envelope while no solve's predicted states violated it (traces of the
+eight hard touchdowns of the 0.3 / 1.5 row below). Measured zero-shot on ``pretrained/landing_mpc_robust`` (64 transfer trials,
+level 6, seed 1; none of the solves violated the rows): v_0 = 0.8 limit with k_v = 1.5
+landed 48 (14 too fast down), 0.3 with 1.5 landed 53 (8), 0.3 with 0.75 56 (5), 0.2 with 1.0
+55 (5; nominal 63 of 64, none too fast), 0 with 1.0 58 (3); without the rows it landed
+47 (15 too fast down).
+"""
+SINK_GAIN = 1.0
+"""k_v (1/s): allowed sink rate per m above contact (0.51 m/s at 0.5 m)."""
 TILT_FRACTION = 0.8
 """t_0: this fraction of ``landing_max_tilt``."""
 TILT_GAIN = 0.5

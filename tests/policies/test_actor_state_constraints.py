@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from marlmpc.envs import make
+from marlmpc.envs.landing import constraints as landing_constraints
 from marlmpc.envs.pursuit_evasion.constraints import PENALTY
 from marlmpc.mappo.config import ActorConfig
 from marlmpc.mappo.learners import make_actor
@@ -137,7 +138,9 @@ def test_the_landing_drone_may_not_sink_or_tilt_fast_near_the_pad_and_the_rover_
     drone, rover = env.specs["drone"], env.specs["rover"]
     cons = drone.mpc_constraints["safe"]
     x = jnp.zeros(12).at[2].set(0.2)  # 0.2 m above the pad, level
-    allowed = 0.8 * 0.05 + 1.5 * (0.2 - env.cfg.contact_height)
+    allowed = landing_constraints.SINK_FRACTION * 0.05 + landing_constraints.SINK_GAIN * (
+        0.2 - env.cfg.contact_height
+    )
     fast, slow = x.at[8].set(-(allowed + 0.1)), x.at[8].set(-(allowed - 0.1))
     assert float(cons.rows(x, fast, None, jnp.zeros(0), 0)[0]) == pytest.approx(0.1, abs=1e-6)
     assert float(cons.rows(x, slow, None, jnp.zeros(0), 0)[0]) == pytest.approx(-0.1, abs=1e-6)

@@ -17,8 +17,9 @@ import pytest
 from marlmpc.eval.evaluate import evaluate_run
 from marlmpc.resources import pretrained_dir
 
-QUOTED_TRANSFER = {"landing_mpc_robust": 0.755}
-"""Transfer-world landing rates quoted on docs/results/landing.md ("Robust landing")."""
+QUOTED_TRANSFER = {"landing_mpc_robust": 0.755, "landing_mpc_safe": 0.81}
+"""Transfer-world landing rates quoted on docs/results/landing.md ("Robust landing") and
+docs/results/constraints.md."""
 
 PRETRAINED = pretrained_dir()
 EPISODES = 64
@@ -31,6 +32,7 @@ SHIPPED = {
     "landing_mpc": ("landing_rate", 6, 0.805),
     "landing_mlp_256x2": ("landing_rate", 6, 0.985),
     "landing_mpc_robust": ("landing_rate", 6, 0.995),
+    "landing_mpc_safe": ("landing_rate", 6, 0.995),
 }
 
 

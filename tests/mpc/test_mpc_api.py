@@ -99,9 +99,14 @@ def test_chunked_solve_equals_one_batch():
 
     def run(chunk):
         st = SolverSettings(chunk=chunk)
-        loss = lambda c, x: jnp.sum(solve(ocp, x, c, settings=st).u[:, 0] ** 2)  # noqa: E731
-        sol = jax.jit(lambda x, c: solve(ocp, x, c, settings=st))(x0, cost)
-        return sol, jax.jit(jax.grad(loss, argnums=(0, 1)))(cost, x0)
+
+        def loss(c, x):
+            sol = solve(ocp, x, c, settings=st)
+            return jnp.sum(sol.u[:, 0] ** 2), sol
+
+        # One program per setting gives the solution and the gradients (one compilation).
+        (_, sol), grads = jax.jit(jax.value_and_grad(loss, (0, 1), has_aux=True))(cost, x0)
+        return sol, grads
 
     (one, g_one), (parts, g_parts) = run(None), run(32)
     np.testing.assert_array_equal(parts.iterations, one.iterations)

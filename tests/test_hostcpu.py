@@ -157,6 +157,9 @@ def test_an_iteration_is_the_same_under_any_placement():
     """The placement moves threads only: the numbers do not change."""
     import jax
     import numpy as np
+
+    # The toy task lives beside the MAPPO tests; this file runs alone too.
+    sys.path.insert(0, str(Path(__file__).with_name("mappo")))
     from toy_env import ToyEnv, toy_config
 
     from marlmpc.mappo.trainer import MAPPO

@@ -6,8 +6,8 @@ episodes (seed 1: 500 pursuit-evasion episodes, 200 landing trials); here 64 oth
 episodes (seed 0) must reach that figure minus 3 binomial standard deviations of a
 64-episode rate, sqrt(p (1 - p) / 64): a fresh draw of episodes, not the same ones, so only
 a policy that got worse fails. The robust landing policies are held to their transfer-world
-rate too (``marlmpc eval --transfer``), the constrained evaders to their share of
-self-inflicted deaths.
+rate too (``marlmpc eval --transfer``; the constrained landing only to that one), the
+constrained evaders to their share of self-inflicted deaths.
 """
 
 import math
@@ -50,10 +50,20 @@ SELF_INFLICTED = {"pe_mpc_safe_256x2": 0.01}
 with state constraints (issue 31's target; quoted: 0 of 1,000, docs/results/constraints.md)."""
 
 
+TRANSFER_ONLY = {"landing_mpc_safe"}
+"""Held to its transfer-world rate only: the robust policy's parameters with the drone's
+state constraints on (their nominal rate, 199 of 200, is on docs/results/constraints.md).
+The transfer world is where the constraints bind and the rate is lower; a second
+evaluation of the constrained solver would add about 3 minutes to CI."""
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "name",
-    [pytest.param(n, marks=[pytest.mark.optimized] * (n in OPTIMIZED)) for n in sorted(SHIPPED)],
+    [
+        pytest.param(n, marks=[pytest.mark.optimized] * (n in OPTIMIZED))
+        for n in sorted(set(SHIPPED) - TRANSFER_ONLY)
+    ],
 )
 def test_shipped_policy_reaches_its_quoted_rate(name):
     key, level, quoted = SHIPPED[name]

@@ -48,17 +48,6 @@ def test_linearized_loss_and_gradient_equal_the_resolved_ones_at_the_rollout_par
     assert mpc and float(jnp.abs(g_l[mpc[0]]["actor"]["net"]["layers"][0]["w"]).max()) > 1e-6
 
 
-@pytest.mark.integration
-def test_linearized_training_logs_the_linearization_error():
-    _, lin, _ = _algos()
-    ts = lin.init()
-    ts, m = lin.iteration(ts)
-    m = jax.device_get(m)
-    for key in ("lin_err_rms", "lin_err_max", "lin_kl"):
-        assert np.isfinite(float(m[key])) and float(m[key]) >= 0.0, key
-    assert float(m["lin_err_max"]) >= float(m["lin_err_rms"])
-
-
 def test_progress_warns_once_when_the_linearization_error_stays_large(capsys):
     from marlmpc.cli.training import LIN_ERR_STREAK, LIN_ERR_WARN, ProgressBar
     from marlmpc.mappo.presets import load_preset
@@ -80,7 +69,8 @@ def test_progress_warns_once_when_the_linearization_error_stays_large(capsys):
 
 @pytest.mark.slow
 def test_linearized_iteration_on_agents_of_different_action_sizes():
-    """Landing: the drone's MPC has 4 controls, the rover's 3; both linearize."""
+    """Landing: the drone's MPC has 4 controls, the rover's 3; both linearize, and the
+    iteration logs its linearization error."""
     from marlmpc.mappo.presets import load_preset
     from marlmpc.mappo.run import make_env
 
@@ -95,6 +85,9 @@ def test_linearized_iteration_on_agents_of_different_action_sizes():
     )  # fmt: skip
     algo = MAPPO(make_env(config), config)
     assert all(algo.learners.linearizes(n) for n in algo.learners.names)
-    _, m = algo.iteration(algo.init())
-    m = jax.device_get(m)
-    assert np.isfinite(float(m["lin_err_rms"])) and float(m["lin_err_max"]) >= 0.0
+    ts, m = algo.iteration(algo.init())
+    assert int(ts.iteration) == 1 and np.isfinite(float(m["loss"]))
+    m = jax.device_get(m)  # the linearization error is logged
+    for key in ("lin_err_rms", "lin_err_max", "lin_kl"):
+        assert np.isfinite(float(m[key])) and float(m[key]) >= 0.0, key
+    assert float(m["lin_err_max"]) >= float(m["lin_err_rms"])

@@ -87,10 +87,11 @@ def _actor_card(actor: Any) -> dict[str, Any]:
             "mpc": {
                 "horizon": ocp.horizon,
                 "dt_s": ocp.dt,
-                "nx": ocp.nx,
+                "nx": actor.state_dim,
                 "nu": ocp.nu,
                 "input_box": [list(map(float, ocp.u_lower)), list(map(float, ocp.u_upper))],
                 "delay_steps": actor.delay_steps,
+                "thrust_adaptation_s": 0.0 if actor.adaptation is None else actor.adaptation.tau_s,
                 "solver": dataclasses.asdict(actor.settings),
                 "cost_parameters": actor.n_params,
             },

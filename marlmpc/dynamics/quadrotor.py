@@ -122,15 +122,39 @@ def so_rpy_dynamics(params: SoRpyParams):
     """
 
     def f(x: jnp.ndarray, u: jnp.ndarray) -> jnp.ndarray:
-        dt = x.dtype
-        rpy, vel, rates = x[..., 3:6], x[..., 6:9], x[..., 9:12]
-        thrust = params.acc_coef + params.cmd_f_coef * u[..., 3:4]
-        gravity = jnp.asarray([0.0, 0.0, -params.gravity], dt)
-        acc = thrust / params.mass * rotation_z_axis(rpy) + gravity
-        k_a = jnp.asarray(params.rpy_coef, dt)
-        k_r = jnp.asarray(params.rpy_rates_coef, dt)
-        k_u = jnp.asarray(params.cmd_rpy_coef, dt)
-        ang_acc = k_a * rpy + k_r * rates + k_u * u[..., 0:3]
-        return jnp.concatenate([vel, rates, acc, ang_acc], axis=-1)
+        return _so_rpy(params, x, u, 1.0)
 
     return f
+
+
+NX_ADAPTIVE = NX + 1
+
+
+def so_rpy_adaptive_dynamics(params: SoRpyParams):
+    """so_rpy with the thrust gain as a 13th state: ``f(x (13,), u (4,)) -> xdot (13,)``.
+
+    x[12] = theta, dimensionless: the drone's true specific thrust over the model's, so that
+    m v' = -m g e_z + theta (acc_coef + cmd_f_coef F) R e_z. A heavier drone (mass m / theta)
+    or weaker rotors have theta < 1. theta is constant over the prediction (theta' = 0); an
+    estimator outside the MPC sets it at x0.
+    """
+
+    def f(x: jnp.ndarray, u: jnp.ndarray) -> jnp.ndarray:
+        theta = x[..., NX : NX + 1]
+        return jnp.concatenate([_so_rpy(params, x[..., :NX], u, theta), 0.0 * theta], axis=-1)
+
+    return f
+
+
+def _so_rpy(params: SoRpyParams, x: jnp.ndarray, u: jnp.ndarray, theta) -> jnp.ndarray:
+    """so_rpy xdot (..., 12) of x (..., 12), u (..., 4), with the thrust scaled by theta."""
+    dt = x.dtype
+    rpy, vel, rates = x[..., 3:6], x[..., 6:9], x[..., 9:12]
+    thrust = theta * (params.acc_coef + params.cmd_f_coef * u[..., 3:4])
+    gravity = jnp.asarray([0.0, 0.0, -params.gravity], dt)
+    acc = thrust / params.mass * rotation_z_axis(rpy) + gravity
+    k_a = jnp.asarray(params.rpy_coef, dt)
+    k_r = jnp.asarray(params.rpy_rates_coef, dt)
+    k_u = jnp.asarray(params.cmd_rpy_coef, dt)
+    ang_acc = k_a * rpy + k_r * rates + k_u * u[..., 0:3]
+    return jnp.concatenate([vel, rates, acc, ang_acc], axis=-1)

@@ -92,6 +92,11 @@ class ActorConfig:
     """MPC actors only: compensate a command latency of this many control steps by starting
     the MPC from the observed state propagated through the commands already sent
     (``marlmpc.policies.mpc_actor``; 0, the published setting: no compensation)."""
+    mpc_thrust_adaptation_s: float = 0.0
+    """MPC actors only: time constant in s of an online estimate of the drone's thrust gain
+    (true over modelled specific thrust, from the one-step prediction error of its vertical
+    velocity), which the quadrotor MPC then plans with (``marlmpc.policies.mpc_adaptation``;
+    agents of other models carry none). 0, the published setting: the nominal model."""
     mpc_constraints: str | None = None
     """MPC actors only: a named set of soft state constraints the env offers its agents
     (``AgentSpec.mpc_constraints``; pursuit-evasion: 'safe' for the evaders; landing:

@@ -48,8 +48,9 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
     every agent of the env: each group named in ``config.mpc_cost`` must belong to one of
     their cost tables (None: ``spec``'s alone).
     """
-    if config.kind == "mlp" and config.mpc_delay_steps:
-        raise ValueError("actor.mpc_delay_steps is a setting of MPC actors; an MLP has no model")
+    for field in ("mpc_delay_steps", "mpc_thrust_adaptation_s"):
+        if config.kind == "mlp" and getattr(config, field):
+            raise ValueError(f"actor.{field} is a setting of MPC actors; an MLP has no model")
     for field in ("mpc_constraints", "mpc_constraint_penalty"):
         if config.kind == "mlp" and getattr(config, field) is not None:
             raise ValueError(f"actor.{field} is a setting of MPC actors; an MLP has no model")
@@ -75,6 +76,7 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
         raise ValueError("actor.kind 'mpc' needs continuous actions; this env's are discrete")
     if config.kind == "mpc":
         from marlmpc.policies.mpc_actor import make_mpc_actor
+        from marlmpc.policies.mpc_model import published_model
 
         _check_cost_groups(config.mpc_cost, (spec,) if env_specs is None else tuple(env_specs))
         if spec.custom_mpc is not None and spec.mpc_cost is not None:
@@ -82,9 +84,12 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
                 f"AgentSpec sets both custom_mpc ({spec.custom_mpc.name}) and mpc_cost"
                 f" ({spec.mpc_cost!r}); a custom model carries its own cost table"
             )
+        model = spec.custom_mpc or published_model(
+            spec.mpc_cost or spec.mpc_model, config.drone_mass
+        )
         actor = make_mpc_actor(
             spec.obs_dim,
-            spec.custom_mpc or spec.mpc_cost or spec.mpc_model,
+            model,
             spec.action_low,
             spec.action_high,
             hidden=tuple(config.hidden),
@@ -96,11 +101,12 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
             cost_overrides=config.mpc_cost,
             delay_steps=config.mpc_delay_steps,
             constraints=_constraints(config.mpc_constraints, spec, config.mpc_constraint_penalty),
+            thrust_adaptation_s=config.mpc_thrust_adaptation_s if model.gain_ocp else 0.0,
         )
-        if actor.ocp.nx != spec.mpc_state_dim:
+        if actor.state_dim != spec.mpc_state_dim:
             raise ValueError(
                 f"the agent's MPC state has {spec.mpc_state_dim} components"
-                f" (AgentSpec.mpc_state_dim), its MPC model {actor.ocp.nx} states"
+                f" (AgentSpec.mpc_state_dim), its MPC model {actor.state_dim} states"
             )
         return actor
     raise ValueError(f"actor.kind must be 'mlp' or 'mpc', got {config.kind!r}")
@@ -189,6 +195,13 @@ class Learners:
                 raise ValueError(f"agents {g} share a policy but have different AgentSpecs")
             actors[group_name(g)] = make_actor(actor, env.specs[g[0]], env.specs.values())
             critics[group_name(g)] = Critic(env.state_dim + len(g), tuple(critic.hidden))
+        if actor.mpc_thrust_adaptation_s and not any(
+            getattr(a, "adaptation", None) is not None for a in actors.values()
+        ):
+            raise ValueError(
+                "actor.mpc_thrust_adaptation_s is set but no agent's MPC model has a thrust"
+                " gain to adapt (only the quadrotor's has)"
+            )
         return cls(groups, actors, critics, env.state_dim, normalize_inputs, linearized)
 
     @property

@@ -256,6 +256,53 @@ def start_from(state: TrainState, source: Path, env: Any = None) -> TrainState:
     return state.replace(params=src.params, value_stats=src.value_stats)
 
 
+def carry_over(
+    source: Path, config: TrainConfig, out: Path, force: bool = False, env: Any = None
+) -> Path:
+    """Write the run directory ``out`` of ``config`` with ``source``'s trained state.
+
+    For actor settings that change only what the actors carry between steps (thrust
+    adaptation, ``actor.mpc_thrust_adaptation_s``), which a checkpoint of the source's
+    config does not fit: parameters, optimizer state, value statistics, curriculum, key
+    and iteration are the source's, the episodes fresh. The checkpoint keeps the source's
+    meta (world-steps, when it was saved) and names ``source``; ``metrics.csv`` is the
+    source's; ``config.yaml`` is ``config`` resolved. ``env``: as ``start_from``'s.
+
+    Raises:
+        FileExistsError: ``out`` exists and is not empty (without ``force``).
+        FileNotFoundError, checkpoint.CheckpointError: as ``start_from`` for ``source``.
+        ValueError: the trained state does not fit ``config`` (another env, actor size or
+            optimizer).
+    """
+    source, out = Path(source), Path(out)
+    if out.exists() and any(out.iterdir()) and not force:
+        raise FileExistsError(f"{out} already exists; pass force=True to overwrite it")
+    src_config = load_run_config(source)
+    saved = checkpoint.read(source)
+    src_env = make_env(src_config) if env is None else with_worlds(env, src_config.ppo.n_worlds)
+    src = checkpoint.restore(saved, MAPPO(src_env, src_config).template())
+    new_env = make_env(config) if env is None else with_worlds(env, config.ppo.n_worlds)
+    fresh = MAPPO(new_env, config).init(jax.random.key(config.seed))
+    shapes = lambda t: jax.tree.map(lambda x: (x.shape, x.dtype), t)  # noqa: E731
+    kept = ("params", "opt_state", "value_stats", "curriculum", "iteration")
+    for part in kept:
+        mine, theirs = getattr(fresh, part), getattr(src, part)
+        if jax.tree.structure(mine) != jax.tree.structure(theirs) or shapes(mine) != shapes(theirs):
+            raise ValueError(f"{source}: its {part} do not fit the config's")
+    state = fresh.replace(**{part: getattr(src, part) for part in kept}, key=src.key)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    text = yaml.safe_dump(to_dict(config), sort_keys=False)
+    header = f"# resolved config of run {config.name!r}, carried over from {source}\n"
+    (out / CONFIG).write_text(header + text)
+    if (source / METRICS).exists():
+        shutil.copyfile(source / METRICS, out / METRICS)
+    meta = {k: v for k, v in saved.meta.items() if k not in ("n_leaves", "signature")}
+    checkpoint.save(out, state, {**meta, "carried_over_from": str(source)})
+    return out
+
+
 def _save(run_dir: Path, algo: MAPPO, state: TrainState) -> None:
     it = int(state.iteration)
     meta = {

@@ -36,14 +36,23 @@ def rover_ocp(horizon: int = 2, dt: float = 0.02) -> OCP:
 
 @functools.cache
 def quadrotor_ocp(
-    horizon: int = 2, dt: float = 0.02, mass: float = quadrotor.NOMINAL_MASS_KG
+    horizon: int = 2,
+    dt: float = 0.02,
+    mass: float = quadrotor.NOMINAL_MASS_KG,
+    thrust_gain_state: bool = False,
 ) -> OCP:
     """crazyflow so_rpy (cf2x_T350 coefficients, given mass in kg) with the shared action
-    bounds of ``marlmpc.dynamics.quadrotor.action_bounds``."""
+    bounds of ``marlmpc.dynamics.quadrotor.action_bounds``; with ``thrust_gain_state`` the
+    13-state model whose last state scales the thrust (``so_rpy_adaptive_dynamics``)."""
     low, high = quadrotor.action_bounds(mass)
+    params = quadrotor.so_rpy_params(mass)
+    if thrust_gain_state:
+        dynamics, nx = quadrotor.so_rpy_adaptive_dynamics(params), quadrotor.NX_ADAPTIVE
+    else:
+        dynamics, nx = quadrotor.so_rpy_dynamics(params), quadrotor.NX
     return OCP(
-        dynamics=quadrotor.so_rpy_dynamics(quadrotor.so_rpy_params(mass)),
-        nx=quadrotor.NX,
+        dynamics=dynamics,
+        nx=nx,
         nu=quadrotor.NU,
         dt=dt,
         horizon=horizon,

@@ -20,6 +20,13 @@ through them, oldest first, by its own RK4 model (as deployed MPCs compensate a 
 input delay). Commands not yet sent in the episode are skipped. With k = 0 the actor is
 exactly the published one.
 
+Thrust adaptation (``adaptation``, a :class:`~marlmpc.policies.mpc_adaptation.
+GainAdaptation`; off in the published presets): the MPC plans on the model with the
+thrust gain as a 13th state, which the actor estimates online from its one-step
+prediction error of the vertical velocity (``marlmpc.policies.mpc_adaptation``) and carries
+in ``warm["gain"]``. Fresh episodes start at the model's gain; the network sees nothing
+new, so a trained actor's parameters serve unchanged.
+
 State constraints (``constraints``, a :class:`~marlmpc.policies.mpc_constraints.
 StateConstraints`; none in the published presets) add soft rows on the predicted states to
 the MPC, with parameters read off the agent's raw observation (``context``: callers that
@@ -47,6 +54,7 @@ from marlmpc.mpc.condense import rk4_step
 from marlmpc.mpc.ocp import OCP, LSCost, SolverSettings
 from marlmpc.mpc.solve import solve
 from marlmpc.policies.actors import ActorOutput
+from marlmpc.policies.mpc_adaptation import GainAdaptation
 from marlmpc.policies.mpc_constraints import StateConstraints
 from marlmpc.policies.mpc_cost import DEFAULT_COSTS, CostLayout, build_layout, with_overrides
 from marlmpc.policies.mpc_model import MPCModel, published_model
@@ -99,6 +107,8 @@ class MPCActor:
             computed from it (0: no delay compensation).
         constraints: soft state constraints of the MPC (their rows are ``ocp.soft``), or
             None.
+        adaptation: the online estimate of the model's gain state (``ocp`` is then the
+            model with that state last), or None.
     """
 
     obs_dim: int
@@ -112,10 +122,17 @@ class MPCActor:
     out_gain: float = DEFAULT_OUT_GAIN
     delay_steps: int = 0
     constraints: StateConstraints | None = None
+    adaptation: GainAdaptation | None = None
 
     def __post_init__(self):
         if self.delay_steps < 0:
             raise ValueError(f"delay_steps must be >= 0, got {self.delay_steps}")
+
+    @property
+    def state_dim(self) -> int:
+        """Length of the observed MPC state ``mpc_x0`` (the model's states less a gain
+        state the actor estimates)."""
+        return self.ocp.nx - (self.adaptation is not None)
 
     @property
     def act_dim(self) -> int:
@@ -138,29 +155,44 @@ class MPCActor:
     def cold_start(self, batch: int) -> dict:
         """Carried state of fresh episodes: no previous solution (``ok`` false); with delay
         compensation also the last k commands sent ``sent`` (batch, k, nu), physical units,
-        oldest first, of which the newest ``n_sent`` (batch,) are this episode's."""
+        oldest first, of which the newest ``n_sent`` (batch,) are this episode's; with
+        thrust adaptation its filter state ``gain`` (``GainAdaptation.init``)."""
         n, nu = self.ocp.horizon, self.ocp.nu
         warm = {"u": jnp.zeros((batch, n, nu), jnp.float32), "ok": jnp.zeros((batch,), bool)}
         if self.delay_steps:
             warm["sent"] = jnp.zeros((batch, self.delay_steps, nu), jnp.float32)
             warm["n_sent"] = jnp.zeros((batch,), jnp.int32)
+        if self.adaptation is not None:
+            warm["gain"] = self.adaptation.init(batch, self.state_dim, nu)
         return warm
 
     def record(self, warm: dict, action: jax.Array) -> dict:
         """``warm`` after the command of normalized ``action`` (B, act_dim) was sent (the
-        env's clip to [-1, 1] and its linear map onto the action box)."""
-        if not self.delay_steps:
+        env's clip to [-1, 1] and its linear map onto the action box).
+
+        With thrust adaptation the filter also keeps the command that acts over the coming
+        step: the one sent k steps ago (this one when k = 0), known once the episode has
+        sent it."""
+        if not self.delay_steps and self.adaptation is None:
             return warm
         lo = jnp.asarray(self.action_low, jnp.float32)
         hi = jnp.asarray(self.action_high, jnp.float32)
         u = lo + 0.5 * (jnp.clip(action, -1.0, 1.0).astype(jnp.float32) + 1.0) * (hi - lo)
-        sent = jnp.concatenate([warm["sent"][:, 1:], u[:, None, :]], axis=1)
-        n_sent = jnp.minimum(warm["n_sent"] + 1, self.delay_steps)
-        return {**warm, "sent": sent, "n_sent": n_sent}
+        out = dict(warm)
+        k = self.delay_steps
+        if k:
+            out["sent"] = jnp.concatenate([warm["sent"][:, 1:], u[:, None, :]], axis=1)
+            out["n_sent"] = jnp.minimum(warm["n_sent"] + 1, k)
+        if self.adaptation is not None:
+            acting = warm["sent"][:, 0, :] if k else u
+            known = warm["n_sent"] == k if k else jnp.ones(u.shape[:1], bool)
+            out["gain"] = {**warm["gain"], "u_act": acting, "known": known}
+        return out
 
     def predicted_state(self, mpc_x0: jax.Array, warm: dict) -> jax.Array:
         """(B, nx) state when the next command acts: ``mpc_x0`` (B, nx) propagated through
-        the commands already sent (``mpc_x0`` itself when ``delay_steps`` is 0)."""
+        the commands already sent (``mpc_x0`` itself when ``delay_steps`` is 0). nx is the
+        MPC model's: with thrust adaptation ``mpc_x0`` ends with the gain estimate."""
         if not self.delay_steps:
             return mpc_x0
         k = self.delay_steps
@@ -172,8 +204,15 @@ class MPCActor:
         return x
 
     def cost(self, raw: jax.Array, x0: jax.Array) -> LSCost:
-        """Cost parameters from the network's raw outputs (B, n_params) at MPC states (B, nx)."""
-        nx, L = self.ocp.nx, self.layout
+        """Cost parameters from the network's raw outputs (B, n_params) at MPC states (B, nx).
+
+        A gain state (thrust adaptation) is not costed: weight 0, reference its x0."""
+        if self.adaptation is not None:
+            return _with_gain_state(self._cost(raw, x0[..., :-1]), x0[..., -1])
+        return self._cost(raw, x0)
+
+    def _cost(self, raw: jax.Array, x0: jax.Array) -> LSCost:
+        nx, L = self.state_dim, self.layout
         dt = raw.dtype
         s = jax.nn.sigmoid(raw)
         const = lambda a: jnp.asarray(a, dt)  # noqa: E731
@@ -217,7 +256,14 @@ class MPCActor:
         raw outputs (B, n_params) at MPC states (B, nx), with constraint parameters ``hp``
         (B, n_params) when the actor has constraints: solve the MPC and normalize its first
         control."""
-        x0 = self.predicted_state(mpc_x0.astype(raw.dtype), warm)
+        x_seen = mpc_x0.astype(raw.dtype)
+        gain = None
+        if self.adaptation is not None:
+            theta = jax.lax.stop_gradient(self.adaptation.update(self.ocp, warm["gain"], x_seen))
+            dtheta = (theta - 1.0).astype(jnp.float32)
+            gain = {**warm["gain"], "dtheta": dtheta, "x_prev": mpc_x0.astype(jnp.float32)}
+            x_seen = jnp.concatenate([x_seen, theta[:, None]], axis=-1)
+        x0 = self.predicted_state(x_seen, warm)
         cost = self.cost(raw, x0)
         nx = self.ocp.nx
         u_ref = jnp.clip(cost.yref[..., nx:], self.ocp.u_lower, self.ocp.u_upper)
@@ -227,6 +273,8 @@ class MPCActor:
         hi = jnp.asarray(self.action_high, x0.dtype)
         mean = jnp.clip(2.0 * (sol.u[:, 0, :] - lo) / (hi - lo) - 1.0, -1.0, 1.0)
         warm_next = {**warm, "u": jax.lax.stop_gradient(sol.u), "ok": jnp.ones_like(warm["ok"])}
+        if gain is not None:
+            warm_next["gain"] = gain
         violation = None if self.constraints is None else sol.soft_violation
         return mean, warm_next, sol.converged, violation
 
@@ -297,6 +345,7 @@ def make_mpc_actor(
     cost_overrides: dict[str, dict[str, Any]] | None = None,
     delay_steps: int = 0,
     constraints: StateConstraints | None = None,
+    thrust_adaptation_s: float = 0.0,
 ) -> MPCActor:
     """MPC actor of a robot's MPC model and cost table, with the agent's action box.
 
@@ -316,6 +365,9 @@ def make_mpc_actor(
         delay_steps: latency k in control steps to compensate (``MPCActor.delay_steps``).
         constraints: soft state constraints on the MPC's predicted states (their
             ``params`` read the agent's raw observation of length ``obs_dim``), or None.
+        thrust_adaptation_s: time constant (s) of the online thrust-gain estimate
+            (``MPCActor.adaptation``; the model must have a gain state,
+            ``MPCModel.gain_ocp``); 0: none.
 
     Raises:
         ValueError: an unknown cost name; action bounds that are not (nu,); dynamics that do
@@ -323,11 +375,16 @@ def make_mpc_actor(
             component outside it) or mix kinds a reference cannot take.
     """
     model = cost if isinstance(cost, MPCModel) else published_model(cost, drone_mass)
+    if not (np.isfinite(thrust_adaptation_s) and thrust_adaptation_s >= 0):
+        raise ValueError(f"thrust_adaptation_s must be >= 0 s, got {thrust_adaptation_s}")
+    adaptation = None
+    if thrust_adaptation_s > 0:
+        adaptation = GainAdaptation(float(thrust_adaptation_s), model.gain_measured)
     # The MPC's input box is the agent's action range, so u0 maps into [-1, 1].
-    ocp = model.build(horizon, dt, action_low, action_high)
+    ocp = model.build(horizon, dt, action_low, action_high, gain_state=adaptation is not None)
     low, high = ocp.u_lower, ocp.u_upper
     groups = with_overrides(model.costs, cost_overrides, f"{model.name} MPC cost")
-    layout = build_layout(groups, ocp.nx, ocp.nu, ocp.horizon, low, high)
+    layout = build_layout(groups, ocp.nx - (adaptation is not None), ocp.nu, ocp.horizon, low, high)
     log_std = tuple(float(v) for v in np.broadcast_to(np.asarray(log_std_init, float), (ocp.nu,)))
     settings = SolverSettings() if iterations is None else SolverSettings(iterations=iterations)
     if constraints is not None:
@@ -362,4 +419,23 @@ def make_mpc_actor(
         out_gain=0.0 if layout.init_sigmoid is not None else DEFAULT_OUT_GAIN,
         delay_steps=int(delay_steps),
         constraints=constraints,
+        adaptation=adaptation,
+    )
+
+
+def _with_gain_state(cost: LSCost, theta: jax.Array) -> LSCost:
+    """``cost`` of the model without its gain state, extended by that state (last of x, so
+    inserted before the controls): weight 0, reference ``theta`` (B,)."""
+    nx = cost.yref_N.shape[-1]
+
+    def insert(a, value):
+        value = jnp.broadcast_to(value, a.shape[:-1] + (1,)).astype(a.dtype)
+        return jnp.concatenate([a[..., :nx], value, a[..., nx:]], axis=-1)
+
+    ref = theta.reshape(theta.shape + (1,) * (cost.yref.ndim - theta.ndim))
+    return LSCost(
+        yref=insert(cost.yref, ref),
+        W=insert(cost.W, 0.0),
+        yref_N=insert(cost.yref_N, theta[:, None]),
+        W_N=insert(cost.W_N, 0.0),
     )

@@ -45,11 +45,19 @@ class MPCModel:
             built (the MPC's u0 then maps onto the actions [-1, 1]); its other fields
             (dynamics, nx, nu, linear and nonlinear constraints) are kept.
         costs: {group: CostGroup} covering every component of y = [x (nx), u (nu)] once.
+        gain_ocp: optional ``gain_ocp(horizon, dt)`` -> the same problem with one more,
+            constant state that scales a model gain (nx + 1 states; the quadrotor's
+            thrust), which an actor with gain adaptation estimates online
+            (``marlmpc.policies.mpc_adaptation``); None: the model has none.
+        gain_measured: with ``gain_ocp``, the state component whose one-step prediction
+            error identifies the gain.
     """
 
     name: str
     ocp: Callable[[int, float], OCP]
     costs: CostParameterization
+    gain_ocp: Callable[[int, float], OCP] | None = None
+    gain_measured: int | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -61,19 +69,28 @@ class MPCModel:
         bad = sorted(k for k, g in self.costs.items() if not isinstance(g, CostGroup))
         if bad:
             raise TypeError(f"{self.name} MPC: cost groups {bad} are not CostGroup objects")
+        if (self.gain_ocp is None) != (self.gain_measured is None):
+            raise ValueError(f"{self.name} MPC: gain_ocp and gain_measured go together")
         # A copy: later changes of the caller's dict do not reach built actors' tables.
         object.__setattr__(self, "costs", dict(self.costs))
 
-    def build(self, horizon: int, dt: float, action_low, action_high) -> OCP:
+    def build(
+        self, horizon: int, dt: float, action_low, action_high, gain_state: bool = False
+    ) -> OCP:
         """The MPC problem over ``horizon`` stages of ``dt`` s whose input box is the
-        agent's action box ``action_low``, ``action_high`` ((nu,) each, physical units).
+        agent's action box ``action_low``, ``action_high`` ((nu,) each, physical units);
+        with ``gain_state`` the problem of ``gain_ocp``.
 
         Raises:
             TypeError: ``ocp`` does not return an ``OCP``.
             ValueError: the action bounds do not have shape (nu,), or the dynamics do
-                not map a state (nx,) and controls (nu,) to a derivative (nx,).
+                not map a state (nx,) and controls (nu,) to a derivative (nx,); a gain
+                state asked of a model without one.
         """
-        ocp = self.ocp(horizon, dt)
+        if gain_state and self.gain_ocp is None:
+            raise ValueError(f"{self.name} MPC has no model gain to adapt (MPCModel.gain_ocp)")
+        make = self.gain_ocp if gain_state else self.ocp
+        ocp = make(horizon, dt)
         if not isinstance(ocp, OCP):
             raise TypeError(
                 f"{self.name} MPC: ocp({horizon}, {dt}) returned {type(ocp).__name__}, not an OCP"
@@ -131,9 +148,14 @@ def published_model(cost: str, drone_mass: float = 0.0406) -> MPCModel:
 
         def ocp(horizon: int, dt: float) -> OCP:
             return quadrotor_ocp(horizon=horizon, dt=dt, mass=drone_mass)
-    else:
 
-        def ocp(horizon: int, dt: float) -> OCP:
-            return rover_ocp(horizon=horizon, dt=dt)
+        def gain_ocp(horizon: int, dt: float) -> OCP:
+            return quadrotor_ocp(horizon=horizon, dt=dt, mass=drone_mass, thrust_gain_state=True)
 
-    return MPCModel(_MODEL_OF_COST[cost], ocp, DEFAULT_COSTS[cost])
+        # The thrust gain shows in the vertical velocity, state 8 of [p, rpy, v, rates].
+        return MPCModel("quadrotor", ocp, DEFAULT_COSTS[cost], gain_ocp, gain_measured=8)
+
+    def rover(horizon: int, dt: float) -> OCP:
+        return rover_ocp(horizon=horizon, dt=dt)
+
+    return MPCModel(_MODEL_OF_COST[cost], rover, DEFAULT_COSTS[cost])

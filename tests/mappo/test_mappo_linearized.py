@@ -70,7 +70,9 @@ def test_progress_warns_once_when_the_linearization_error_stays_large(capsys):
 @pytest.mark.slow
 def test_linearized_iteration_on_agents_of_different_action_sizes():
     """Landing: the drone's MPC has 4 controls, the rover's 3; both linearize, and the
-    iteration logs its linearization error."""
+    iteration logs its linearization error. The drone adapts its thrust gain
+    (``actor.mpc_thrust_adaptation_s``): only it carries an estimate, the rover's model
+    having no gain."""
     from marlmpc.mappo.presets import load_preset
     from marlmpc.mappo.run import make_env
 
@@ -79,13 +81,17 @@ def test_linearized_iteration_on_agents_of_different_action_sizes():
         {
             "ppo": {"n_worlds": 4, "rollout_length": 4, "minibatches": 2,
                     "mpc_update": "linearized"},
-            "actor": {"hidden": [16, 16], "mpc_iterations": 5},
+            "actor": {"hidden": [16, 16], "mpc_iterations": 5, "mpc_thrust_adaptation_s": 0.5},
             "critic": {"hidden": [16, 16]},
         },
     )  # fmt: skip
     algo = MAPPO(make_env(config), config)
     assert all(algo.learners.linearizes(n) for n in algo.learners.names)
-    ts, m = algo.iteration(algo.init())
+    state = algo.init()
+    assert "gain" in state.carry.warm["drone"] and "gain" not in state.carry.warm["rover"]
+    ts, m = algo.iteration(state)
+    dtheta = np.asarray(ts.carry.warm["drone"]["gain"]["dtheta"])
+    assert np.all(np.abs(dtheta) <= 0.5) and np.any(dtheta != 0)
     assert int(ts.iteration) == 1 and np.isfinite(float(m["loss"]))
     m = jax.device_get(m)  # the linearization error is logged
     for key in ("lin_err_rms", "lin_err_max", "lin_kl"):

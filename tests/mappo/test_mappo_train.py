@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from toy_env import ToyEnv, toy_config
 
-from marlmpc.mappo import run
+from marlmpc.mappo import checkpoint, run
 from marlmpc.mappo.config import TrainConfig, override
 from marlmpc.mappo.presets import load_preset, preset_names
 from marlmpc.mappo.trainer import MAPPO
@@ -201,3 +201,33 @@ def test_init_from_starts_a_fresh_run_from_trained_parameters(tmp_path, algo):
         run.start_from(wider.init(jax.random.key(0)), src_dir, env=ToyEnv(n_worlds=8))
     with pytest.raises(FileNotFoundError, match="not a run directory"):
         run.start_from(fresh, tmp_path / "missing", env=ToyEnv(n_worlds=8))
+
+
+def test_carry_over_keeps_the_trained_state_under_a_new_config(tmp_path, algo):
+    """The new directory holds the source's parameters, optimizer, iteration and meta with
+    fresh episodes, resumes under its config, and never overwrites without force."""
+    src_dir, src = _train(tmp_path, "source", algo, max_iterations=2)
+    env = ToyEnv(n_worlds=8)
+    config = override(algo.config, {"seed": 7})
+    out = run.carry_over(src_dir, config, tmp_path / "moved", env=env)
+    loaded, meta = checkpoint.load(out, algo.template())
+    for part in ("params", "opt_state"):
+        for x, y in zip(
+            jax.tree.leaves(getattr(loaded, part)),
+            jax.tree.leaves(getattr(src.state, part)),
+            strict=True,
+        ):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    assert (
+        int(loaded.iteration) == 2 and meta["world_steps"] == 2 * config.world_steps_per_iteration
+    )
+    assert meta["carried_over_from"] == str(src_dir)
+    assert run.load_run_config(out).seed == 7
+    assert (out / "metrics.csv").read_text() == (src_dir / "metrics.csv").read_text()
+    again = run.run_training(config, out, resume=True, env=env, algo=algo, max_iterations=3)
+    assert int(again.state.iteration) == 3
+    with pytest.raises(FileExistsError, match="already exists"):
+        run.carry_over(src_dir, config, out, env=env)
+    wider = toy_config(actor={"hidden": [8]})
+    with pytest.raises(ValueError, match="do not fit"):
+        run.carry_over(src_dir, wider, tmp_path / "wider", env=env)

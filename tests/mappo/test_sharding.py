@@ -72,12 +72,6 @@ def test_world_layout_splits_the_leaves_that_hold_worlds_and_shares_the_rest():
                        {"x": jax.ShapeDtypeStruct((4, 2), float)}, 4, 2)  # fmt: skip
 
 
-def test_split_rollout_is_each_device_running_its_own_worlds():
-    env = ToyEnv(n_worlds=8)
-    algo = MAPPO(env, toy_config("mlp", ppo={"rollout_length": 16}), devices=jax.devices()[:2])
-    _check_devices_run_their_own_worlds(algo)
-
-
 @pytest.mark.integration
 def test_split_rollout_of_linearized_mpc_actors_and_its_training_iteration():
     env = ToyEnv(n_worlds=8)
@@ -91,10 +85,12 @@ def test_split_rollout_of_linearized_mpc_actors_and_its_training_iteration():
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize("env_name", ["pursuit_evasion", "landing"])
-def test_split_rollout_of_the_crazyflow_envs_is_each_device_running_its_own_worlds(env_name):
-    """The real envs: their shared state leaves (level, simulator settings) stay the same
-    on both devices, and each device's worlds are the smaller env's rollout."""
+def test_split_rollout_of_a_crazyflow_env_is_each_device_running_its_own_worlds():
+    """A real env: its shared state leaves (level, simulator settings) stay the same on both
+    devices, and each device's worlds are the smaller env's rollout. Pursuit-evasion: its
+    four agents share one policy. The toy test above covers MPC actors and the update; the
+    landing env trains split over two devices in ``tests/cli/test_cli_train.py``."""
+    env_name = "pursuit_evasion"
     from marlmpc.mappo.config import TrainConfig, override
 
     cfg = override(TrainConfig(), {

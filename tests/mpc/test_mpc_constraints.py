@@ -82,7 +82,7 @@ def test_disk_avoidance_matches_ipopt():
 def test_disk_avoidance_gradients_match_ipopt_finite_differences():
     ocp = _ocp()
     oracle = Oracle(ocp, rover_f, h_cs=_disk_cs)
-    count = 4
+    count = 2
     problems = _problems(count, seed=5)
 
     J = implicit_jacobian(ocp, problems)

@@ -2,8 +2,12 @@
 # (landing_mpc_robust: the perturbed training world, the state estimator, one step of delay
 # compensation) plus the drone's soft state constraints (actor.mpc_constraints: safe,
 # marlmpc.envs.landing.constraints): a sink-rate and a tilt envelope that tighten with the
-# height above the pad down to the landing criteria. The rover's MPC carries none.
-# Fine-tuned at level 6 from the shipped robust policy. docs/results/constraints.md.
+# height above the pad down to the landing criteria; and the drone's thrust-gain estimate
+# (actor.mpc_thrust_adaptation_s: 2 s time constant, marlmpc.policies.mpc_adaptation), so
+# that the envelope bounds the predictions of the drone that flies. The rover's MPC carries
+# neither. Fine-tunes at level 6 from the shipped robust policy (the fine-tune measured had
+# the constraints only; the shipped policy is the robust one's parameters with both on).
+# docs/results/constraints.md.
 env: landing
 env_kwargs:
   transfer:
@@ -24,6 +28,7 @@ total_world_steps: 30000000
 actor:
   kind: mpc
   mpc_delay_steps: 1
+  mpc_thrust_adaptation_s: 2.0
   mpc_constraints: safe
 ppo:
   mpc_update: linearized

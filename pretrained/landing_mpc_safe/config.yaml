@@ -1,5 +1,7 @@
-# resolved config of run 'land_mpc_robust' with the drone's state constraints switched on
-# (actor.mpc_constraints: safe; its parameters not retrained): pretrained/landing_mpc_safe
+# resolved config of run 'land_mpc_robust' with the drone's state constraints and thrust
+# adaptation switched on (actor.mpc_constraints: safe, actor.mpc_thrust_adaptation_s: 2.0;
+# its parameters not retrained, its checkpoint carried over by marlmpc.mappo.run.carry_over
+# from pretrained/landing_mpc_robust): pretrained/landing_mpc_safe
 name: land_mpc_robust
 env: landing
 env_kwargs:
@@ -57,8 +59,10 @@ actor:
   drone_mass: 0.0406
   mpc_iterations: null
   mpc_delay_steps: 1
-  mpc_cost: null
+  mpc_thrust_adaptation_s: 2.0
   mpc_constraints: safe
+  mpc_constraint_penalty: null
+  mpc_cost: null
 critic:
   hidden:
   - 256

@@ -41,9 +41,11 @@ eight hard touchdowns of the 0.3 / 1.5 row below). Measured zero-shot on
 ``benchmarks/landing_envelope.py``; none of the solves violated the rows): v_0 = 0.8 of the
 limit with k_v = 1.5 landed 48 (14 too fast down), 0.3 with 1.5 landed 53 (8), 0.3 with
 0.75 56 (5), 0.2 with 1.0 55 (5), 0 with 1.0 58 (3); without the rows it landed 47 (15 too
-fast down). With 0.2 and 1.0 (``pretrained/landing_mpc_safe``, 200 trials, seed 1): 199 of
-200 nominal, none too fast; 162 of 200 in the transfer world, 15 too fast (unconstrained
-151, 35).
+fast down). With 0.2 and 1.0 on the robust parameters (200 trials, seed 1): 199 of 200
+nominal, none too fast; 162 of 200 in the transfer world, 15 too fast (unconstrained 151,
+35). With the MPC's thrust adaptation as well (``pretrained/landing_mpc_safe``), 198 and
+194 of 200, none too fast: the rows bound the predictions of a model with the drone's
+estimated thrust gain.
 """
 SINK_GAIN = 1.0
 """k_v (1/s): allowed sink rate per m above contact (0.51 m/s at 0.5 m)."""

@@ -184,7 +184,9 @@ def lagrangian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.Array) ->
 def lagrangian_hessian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.Array) -> jax.Array:
     """Exact Hessian (n, n) of ``lagrangian`` in v (n,), symmetrized.
 
-    Forward over forward: for these small n it compiles ~8x faster than jax.hessian. The
+    Differentiated as ``ocp.hessian`` says: forward over forward (for these small n it
+    compiles ~8x faster than jax.hessian's forward over reverse) or reverse over reverse
+    (faster where the model has many nonlinear terms, e.g. the quadrotor's rotation). The
     slacks enter the Lagrangian linearly (the penalty rho t, the rows soft - t), so their
     rows and columns are zero: only the controls' block is differentiated, (N nu)^2
     directions instead of n^2.
@@ -194,7 +196,8 @@ def lagrangian_hessian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.A
     def of_controls(vu):
         return lagrangian(ocp, jnp.concatenate([vu, v[nc:]]), p, c, z)
 
-    block = jax.jacfwd(jax.jacfwd(of_controls))(v[:nc])
+    outer = jax.jacfwd if ocp.hessian == "forward" else jax.jacrev
+    block = outer(outer(of_controls))(v[:nc])
     block = 0.5 * (block + block.T)
     if v.shape[0] == nc:
         return block

@@ -31,6 +31,8 @@ Dynamics = Callable[[jax.Array, jax.Array], jax.Array]
 
 _STAGE = jax.ShapeDtypeStruct((), jnp.int32)  # the stage index a soft constraint is given
 
+HESSIAN_MODES = ("forward", "reverse")
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class OCP:
@@ -64,6 +66,11 @@ class OCP:
             the violations that matter converges fastest (rover barrier rows in m^2: with
             0.1, 29 of 30 problems converged in a median 12 iterations; with 1.0, 12 of 30
             within 30 iterations, to the same controls).
+        hessian: how the exact Lagrangian Hessian (the backward pass, and the forward
+            solve's curvature with nonlinear rows) is differentiated: ``"forward"``
+            (forward over forward) or ``"reverse"`` (reverse over reverse). The same
+            matrix either way, to rounding; which is faster depends on the model
+            (``benchmarks/mpc_hessian.py``).
     """
 
     dynamics: Dynamics
@@ -82,10 +89,13 @@ class OCP:
     n_soft_params: int = 0
     soft_penalty: float = 100.0
     soft_max: float = 0.1
+    hessian: str = "forward"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         self._check_soft()
+        if self.hessian not in HESSIAN_MODES:
+            raise ValueError(f"hessian must be one of {HESSIAN_MODES}, got {self.hessian!r}")
         if self.nx < 1 or self.nu < 1 or self.horizon < 1:
             raise ValueError(
                 f"nx, nu, horizon must be >= 1, got {self.nx}, {self.nu}, {self.horizon}"

@@ -1,5 +1,7 @@
 """Shapes, batching, warm start, pytrees and clear errors of the public MPC API."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -138,3 +140,34 @@ def test_bad_input_raises():
         OCP(ocp.dynamics, 6, 3, 0.02, 2, np.ones(3), -np.ones(3))
     with pytest.raises(ValueError, match="dt must be positive"):
         OCP(ocp.dynamics, 6, 3, 0.0, 2, -np.ones(3), np.ones(3))
+    with pytest.raises(ValueError, match="hessian must be one of"):
+        OCP(ocp.dynamics, 6, 3, 0.02, 2, -np.ones(3), np.ones(3), hessian="newton")
+
+
+@pytest.mark.parametrize("make", [quadrotor_ocp])
+def test_forward_and_reverse_hessians_agree(make):
+    """OCP.hessian changes how the exact Lagrangian Hessian is differentiated, not its value."""
+    from marlmpc.mpc import condense
+
+    base = make()
+    rng = np.random.default_rng(3)
+    nx, nu, N = base.nx, base.nu, base.horizon
+    with jax.enable_x64(True):
+        params = condense.Params(
+            x0=jnp.asarray(rng.normal(size=nx) * 0.3),
+            yref=jnp.asarray(rng.normal(size=(N, nx + nu))),
+            W=jnp.asarray(10.0 ** rng.uniform(-1, 1, (N, nx + nu))),
+            yref_N=jnp.asarray(rng.normal(size=nx)),
+            W_N=jnp.asarray(10.0 ** rng.uniform(-1, 1, nx)),
+        )
+        v = jnp.asarray(rng.uniform(-0.8, 0.8, base.n_vars))
+        z = jnp.asarray(rng.uniform(0.0, 1.0, condense.n_general(base)))
+        hessians = [
+            condense.lagrangian_hessian(
+                dataclasses.replace(base, hessian=mode), v, params, jnp.asarray(0.7), z
+            )
+            for mode in ("forward", "reverse")
+        ]
+    assert hessians[0].dtype == jnp.float64
+    assert float(jnp.max(jnp.abs(hessians[0]))) > 1e-3
+    np.testing.assert_allclose(hessians[0], hessians[1], rtol=1e-10, atol=1e-12)

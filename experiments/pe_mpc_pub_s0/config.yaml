@@ -7,9 +7,9 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 24.0
-stop_level: 10
-stop_world_steps: null
+max_minutes: 170.0
+stop_level: null
+stop_world_steps: 100000000
 seed: 0
 checkpoint_every: 10
 ppo:

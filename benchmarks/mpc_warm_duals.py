@@ -65,11 +65,11 @@ def main() -> None:
     cold_start, duals = ip.start, {}
 
     def start(ocp_, v0, params):  # the solver's start, with the duals given if any
-        it, scale = cold_start(ocp_, v0, params)
+        it, scale, m0 = cold_start(ocp_, v0, params)
         if duals:
             d = duals["delta"]
             it = it.replace(s=jnp.maximum(duals["s"], d), z=jnp.maximum(duals["z"], d))
-        return it, scale
+        return it, scale, m0
 
     ip.start = start
 

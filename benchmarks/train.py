@@ -6,13 +6,15 @@ update) and splits the time into rollout, update and the MPC solves inside them 
 actors timed alone at the rollout's and the minibatches' batch sizes, forward and
 forward+backward). MPC actors are measured with each ``--mpc-update`` (``resolve``: the
 update re-solves every sample's MPC; ``linearized``: the rollout also computes the MPC
-sensitivities and the update uses the first-order model). Each is timed, on the same
-compiled functions, with the process's threads on every core (``--cpu all``), on one core
+sensitivities and the update uses the first-order model), and with each
+``--mpc-hessian`` (how the solver differentiates its exact Hessian,
+``actor.mpc_hessian``). Each is timed, on the same compiled functions, with the process's
+threads on every core (``--cpu all``), on one core
 (``pinned``) and with the rollout on one core and the update on every core (``phased``,
 ``marlmpc.hostcpu``); ``split`` runs the rollout split by worlds over one CPU device per
 core (``marlmpc.mappo.sharding``, what ``marlmpc train`` does by default) and the update on
 the first. Run: ``python benchmarks/train.py [--worlds 128 --rollout 256 --mpc-update
-resolve linearized --cpu all pinned phased split]``.
+resolve linearized --mpc-hessian forward reverse --cpu all pinned phased split]``.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ def measure(
     mpc_iterations=None,
     mpc_update_mode: str = "resolve",
     cpus: tuple[str, ...] = ("all",),
+    mpc_hessian: str = "forward",
 ) -> list[dict]:
     from marlmpc.envs import make
     from marlmpc.mappo.config import TrainConfig, override
@@ -66,7 +69,8 @@ def measure(
         {"env": env_name,
          "ppo": {"n_worlds": worlds, "rollout_length": rollout_len,
                  "mpc_update": mpc_update_mode},
-         "actor": {"kind": kind, "mpc_iterations": mpc_iterations}},
+         "actor": {"kind": kind, "mpc_iterations": mpc_iterations,
+                   "mpc_hessian": mpc_hessian}},
     )  # fmt: skip
     env = make(env_name, n_worlds=worlds)
     results, algos = [], {}
@@ -189,6 +193,13 @@ def main() -> None:
         help="update modes of the MPC actor to measure",
     )
     parser.add_argument(
+        "--mpc-hessian",
+        nargs="+",
+        default=["forward"],
+        choices=["forward", "reverse"],
+        help="how the MPC actors differentiate the exact Hessian (actor.mpc_hessian)",
+    )
+    parser.add_argument(
         "--cpu",
         nargs="+",
         default=["all", "pinned", "phased", "split"],
@@ -202,18 +213,26 @@ def main() -> None:
     jax.config.update("jax_num_cpu_devices", len(_ALL_CORES))
     results = []
     for env_name in args.envs:
-        runs = [("mlp", None, "resolve")] + [
-            ("mpc", it, upd) for it in args.mpc_iterations for upd in args.mpc_update
+        runs = [("mlp", None, "resolve", "forward")] + [
+            ("mpc", it, upd, hess)
+            for it in args.mpc_iterations
+            for upd in args.mpc_update
+            for hess in args.mpc_hessian
         ]
         start = len(results)
-        for kind, its, upd in runs:
+        for kind, its, upd, hess in runs:
             rs = measure(
-                env_name, kind, args.worlds, args.rollout, args.repeats, its, upd, args.cpu
+                env_name, kind, args.worlds, args.rollout, args.repeats, its, upd, args.cpu, hess
             )
             for r in rs:
                 r["mpc_iterations"] = its
+                r["mpc_hessian"] = hess if kind == "mpc" else None
                 results.append(r)
-                label = kind if kind == "mlp" else f"mpc {upd} (iterations {its or 'default'})"
+                label = (
+                    kind
+                    if kind == "mlp"
+                    else f"mpc {upd} (iterations {its or 'default'}, {hess} Hessian)"
+                )
                 print(
                     f"{env_name:16s} {label}, cpu {r['cpu']}:"
                     f" {r['world_steps_per_s']:8.0f} world-steps/s"
@@ -237,15 +256,17 @@ def main() -> None:
                 ratio = mpc["iteration_s"] / mlp["iteration_s"]
                 its = mpc["mpc_iterations"] or "default"
                 print(
-                    f"{env_name:16s} cpu {cpu}: MPC {mpc['mpc_update']} (iterations {its}) / MLP"
+                    f"{env_name:16s} cpu {cpu}: MPC {mpc['mpc_update']} (iterations {its},"
+                    f" {mpc['mpc_hessian']} Hessian) / MLP"
                     f" cost per world-step: {ratio:.1f}x (target <= 3x)"
                 )
         for r in ours:
             if r["cpu"] != "all" and "all" in args.cpu:
                 base = next(
                     b for b in ours
-                    if b["cpu"] == "all" and (b["actor"], b["mpc_update"], b["mpc_iterations"])
-                    == (r["actor"], r["mpc_update"], r["mpc_iterations"])
+                    if b["cpu"] == "all"
+                    and (b["actor"], b["mpc_update"], b["mpc_iterations"], b["mpc_hessian"])
+                    == (r["actor"], r["mpc_update"], r["mpc_iterations"], r["mpc_hessian"])
                 )  # fmt: skip
                 print(
                     f"{env_name:16s} {r['actor']} {r['mpc_update'] or ''}: {r['cpu']} / all cores"

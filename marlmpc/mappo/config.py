@@ -88,6 +88,10 @@ class ActorConfig:
     """Mass of the quadrotor MPC model in kg (the nominal mass; never randomized)."""
     mpc_iterations: int | None = None
     """Interior-point iterations of the MPC solver (None: the solver's default)."""
+    mpc_hessian: Literal["forward", "reverse"] = "forward"
+    """MPC actors only: how the solver differentiates the exact Lagrangian Hessian of its
+    sensitivities and constrained steps (``OCP.hessian``). The same matrix either way;
+    "reverse" runs faster and compiles longer on the quadrotor (``benchmarks/mpc_hessian.py``)."""
     mpc_delay_steps: int = 0
     """MPC actors only: compensate a command latency of this many control steps by starting
     the MPC from the observed state propagated through the commands already sent

@@ -109,11 +109,23 @@ class _Rows:
 
 def model(ocp: OCP, v: jax.Array, params: condense.Params, scale: jax.Array):
     """Scaled Gauss-Newton model of B problems: q (B, n), H (B, n, n), g (B, M), rows."""
+    q, H, g_all, G = _model_arrays(ocp, v, params)
+    return scale[:, None] * q, scale[:, None, None] * H, g_all, _Rows(G, v.shape[1])
+
+
+def _model_arrays(ocp: OCP, v: jax.Array, params: condense.Params):
+    """Unscaled model arrays of B problems: q (B, n), H (B, n, n), g (B, M), and the general
+    rows' Jacobian G, (B, m, n) or (m, n) where it is the same for every problem."""
     q, H, g, G = jax.vmap(lambda vi, pi: condense.gauss_newton(ocp, vi, pi))(v, params)
     if condense.constant_jacobian(ocp) is not None:
         G = G[0]
-    g_all = jnp.concatenate([v - 1.0, -1.0 - v, g], axis=1)
-    return scale[:, None] * q, scale[:, None, None] * H, g_all, _Rows(G, v.shape[1])
+    return q, H, jnp.concatenate([v - 1.0, -1.0 - v, g], axis=1), G
+
+
+def _scaled(arrays, scale: jax.Array):
+    """(q, H, g, G) of ``_model_arrays`` with the objective scaled by ``scale`` (B,)."""
+    q, H, g, G = arrays
+    return scale[:, None] * q, scale[:, None, None] * H, g, G
 
 
 def lagrangian_hessians(
@@ -217,14 +229,15 @@ def newton_step(q, H, g, rows: _Rows, s, z, dtype, nonlinear: np.ndarray | None 
     return dv, ds, dz, alpha
 
 
-def start(ocp: OCP, v0: jax.Array, params: condense.Params) -> tuple[Iterate, jax.Array]:
-    """The first iterate at the starting controls v0 (B, n) and the objective scale (B,).
+def start(ocp: OCP, v0: jax.Array, params: condense.Params) -> tuple[Iterate, jax.Array, tuple]:
+    """The first iterate at the starting controls v0 (B, n), the objective scale (B,) and
+    the scaled model there (q, H, g, G), which the first iteration steps from.
 
-    One model evaluation gives both: the scale makes the largest Gauss-Newton Hessian entry
-    one; slacks start at max(-g, 0.1), multipliers at one.
+    One model evaluation gives all three: the scale makes the largest Gauss-Newton Hessian
+    entry one; slacks start at max(-g, 0.1), multipliers at one.
     """
-    ones = jnp.ones((v0.shape[0],), v0.dtype)
-    _, H, g, _ = model(ocp, v0, params, ones)
+    arrays = _model_arrays(ocp, v0, params)
+    _, H, g, _ = arrays
     top = jnp.max(jnp.abs(jnp.diagonal(H, axis1=1, axis2=2)), axis=1)
     scale = jax.lax.stop_gradient(1.0 / jnp.clip(top, 1e-8, 1e8))
     s = jnp.maximum(-g, 0.1)
@@ -248,7 +261,7 @@ def start(ocp: OCP, v0: jax.Array, params: condense.Params) -> tuple[Iterate, ja
         iterations=jnp.zeros((B,), jnp.int32),
         kkt=jnp.full((B,), jnp.inf, v0.dtype),
     )
-    return it, scale
+    return it, scale, _scaled(arrays, scale)
 
 
 def run(ocp: OCP, v0: jax.Array, params: condense.Params, settings: SolverSettings):
@@ -257,20 +270,24 @@ def run(ocp: OCP, v0: jax.Array, params: condense.Params, settings: SolverSettin
     Problems iterate independently; the batch only decides when the loop stops. Once at
     most ``settings.tail`` problems still iterate, they go on as a batch of that size (the
     converged ones no longer cost a model evaluation each), so every problem gets the same
-    iterates as in one loop over the whole batch.
+    iterates as in one loop over the whole batch. The model at the current iterate is
+    carried from one iteration to the next: k iterations evaluate it k + 1 times (the start,
+    then once at each new iterate, whose KKT residual the next step or the end reads).
     """
     dtype = v0.dtype
     tol = settings.tolerance(dtype)
     step_tol = settings.step_tolerance(dtype)
     floor = _caps(dtype)[3]
-    it0, scale = start(ocp, v0, params)
+    it0, scale, m0 = start(ocp, v0, params)
     nonlinear = nonlinear_rows(ocp)
     # The slack of an h row must not collapse below kappa: its linearization error can
     # exceed it, and the fraction-to-boundary rule would then freeze the iterate.
     s_floor = floor if nonlinear is None else jnp.where(nonlinear, _caps(dtype)[4], floor)
 
-    def step(it: Iterate, params: condense.Params, scale: jax.Array) -> Iterate:
-        q, H, g, rows = model(ocp, it.v, params, scale)
+    def step(it: Iterate, m: tuple, params: condense.Params, scale: jax.Array):
+        """The next iterate and the scaled model there, from ``it`` and its model ``m``."""
+        q, H, g, G = m
+        rows = _Rows(G, it.v.shape[1])
         kkt = kkt_residual(q, rows, g, it.s, it.z)
         exact = None
         if nonlinear is not None and settings.exact_curvature:
@@ -294,7 +311,7 @@ def run(ocp: OCP, v0: jax.Array, params: condense.Params, settings: SolverSettin
         keep = lambda old, upd: jnp.where(  # noqa: E731
             (finite & ~done).reshape((-1,) + (1,) * (old.ndim - 1)), upd, old
         )
-        return Iterate(
+        nxt = Iterate(
             v=keep(it.v, new.v),
             s=keep(it.s, new.s),
             z=keep(it.z, new.z),
@@ -302,32 +319,37 @@ def run(ocp: OCP, v0: jax.Array, params: condense.Params, settings: SolverSettin
             iterations=new.iterations,
             kkt=jnp.where(finite, kkt, jnp.inf),
         )
+        return nxt, _scaled(_model_arrays(ocp, nxt.v, params), scale)
 
-    def loop(it: Iterate, k, params, scale, more: int):
+    def loop(it: Iterate, m: tuple, k, params, scale, more: int):
         """Iterate until the bound, or until at most ``more`` problems still iterate."""
 
         def cond(carry):
-            it, k = carry
+            it, _, k = carry
             return (k < settings.iterations) & (jnp.sum(~it.done) > more)
 
         def body(carry):
-            it, k = carry
-            return step(it, params, scale), k + 1
+            it, m, k = carry
+            return (*step(it, m, params, scale), k + 1)
 
-        return jax.lax.while_loop(cond, body, (it, k))
+        return jax.lax.while_loop(cond, body, (it, m, k))
 
     B = v0.shape[0]
     tail = settings.tail
     if tail is None or tail >= B:
-        it, _ = loop(it0, jnp.asarray(0, jnp.int32), params, scale, 0)
+        it, m, _ = loop(it0, m0, jnp.asarray(0, jnp.int32), params, scale, 0)
     else:
-        it, k = loop(it0, jnp.asarray(0, jnp.int32), params, scale, tail)
+        it, m, k = loop(it0, m0, jnp.asarray(0, jnp.int32), params, scale, tail)
         # The (at most tail) problems still iterating first, then converged ones (frozen).
         idx = jnp.argsort(it.done, stable=True)[:tail]
         pick = lambda tree: jax.tree.map(lambda a: a[idx], tree)  # noqa: E731
-        sub, _ = loop(pick(it), k, pick(params), scale[idx], 0)
+        # A Jacobian shared by every problem (2-D) stays whole.
+        pick_m = lambda m: (*pick(m[:3]), m[3] if m[3].ndim == 2 else m[3][idx])  # noqa: E731
+        sub, sub_m, _ = loop(pick(it), pick_m(m), k, pick(params), scale[idx], 0)
         it = jax.tree.map(lambda a, b: a.at[idx].set(b), it, sub)
-    q, _, g, rows = model(ocp, it.v, params, scale)
-    kkt = kkt_residual(q, rows, g, it.s, it.z)
+        put = lambda a, b: a.at[idx].set(b)  # noqa: E731
+        m = (*map(put, m[:3], sub_m[:3]), m[3] if m[3].ndim == 2 else put(m[3], sub_m[3]))
+    q, _, g, G = m
+    kkt = kkt_residual(q, _Rows(G, it.v.shape[1]), g, it.s, it.z)
     kkt = jnp.where(jnp.isfinite(kkt), kkt, jnp.inf)
     return it.replace(kkt=kkt, done=it.done & (kkt <= tol)), scale

@@ -2,6 +2,8 @@
 its actions stay in the box, its gradients match finite differences, bad input fails
 clearly, and the published models built through the same path give the same actor."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -170,6 +172,12 @@ def test_learners_build_the_agents_own_model_and_check_override_groups():
         make_actor(config, _spec(mpc_state_dim=6))
     with pytest.raises(ValueError, match="sets both custom_mpc .* and mpc_cost"):
         make_actor(config, _spec(mpc_cost="rover"))
+    # How the exact Hessian is differentiated reaches the agent's OCP, and only known ways.
+    assert actor.ocp.hessian == "forward"
+    reverse = dataclasses.replace(config, mpc_hessian="reverse")
+    assert make_actor(reverse, _spec()).ocp.hessian == "reverse"
+    with pytest.raises(ValueError, match="hessian must be one of"):
+        make_actor(dataclasses.replace(config, mpc_hessian="newton"), _spec())
 
 
 QUAD_LOW, QUAD_HIGH = (-0.2, -0.2, -0.1, 0.2), (0.2, 0.2, 0.1, 0.6)  # rad, rad, rad, N

@@ -7,8 +7,9 @@ call as in flight, each timed to its result (``block_until_ready``); median and 
 The baseline is ``jax.jit`` of the same actor call through the training code (learners),
 batch 1, warm start carried.
 
-Run: ``python benchmarks/deploy_latency.py RUN... [--calls 2000 --json OUT]`` (a run
-directory or pretrained/<name>; the export is written to a temporary folder).
+Run: ``python benchmarks/deploy_latency.py RUN... [--calls 2000 --json OUT --breakdown]`` (a
+run directory or pretrained/<name>; the export is written to a temporary folder;
+``--breakdown`` also times the parts of each MPC actor's call, ``breakdown``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from marlmpc.deploy.export import export_run
 from marlmpc.deploy.runtime import load
 from marlmpc.eval.episodes import learned_controller
 from marlmpc.eval.runs import eval_env, load_run
+from marlmpc.mpc import solve as mpc_solve
 from marlmpc.policies import distributions
 
 
@@ -80,6 +82,57 @@ def baseline_call(run, group: str):
     return call, actor.cold_start(1)
 
 
+def breakdown(run, group: str, inputs, calls: int) -> dict:
+    """Medians (ms) of the parts of the run's batch-1 MPC actor call, each jitted alone on
+    the recorded inputs: the call itself, the dispatch floor (a jitted call returning its
+    inputs' sum and the memory), the planner (normalization, network, cost and warm start)
+    and the MPC solve from the planner's outputs (warm start carried), with the solve's
+    mean iterations (plain MPC actors, with or without delay compensation)."""
+    actor, params = run.learners.actors[group], run.params[group]
+    ocp, settings = actor.ocp, actor.settings
+    if actor.adaptation is not None or actor.constraints is not None:
+        return {"skipped": "actors with thrust adaptation or state constraints"}
+
+    @jax.jit
+    def planner(obs, x0, memory):
+        x = obs[None]
+        if "obs_norm" in params:
+            x = params["obs_norm"].standardize(x)
+        raw = actor.outputs(params["actor"], x)
+        start = actor.predicted_state(x0[None].astype(raw.dtype), memory)
+        cost = actor.cost(raw, start)
+        u_ref = jnp.clip(cost.yref[..., ocp.nx :], ocp.u_lower, ocp.u_upper)
+        init = jnp.where(memory["ok"][:, None, None], memory["u"].astype(start.dtype), u_ref)
+        return start, cost, init, memory
+
+    solve = jax.jit(lambda x0, cost, init: mpc_solve(ocp, x0, cost, init=init, settings=settings))
+    obs, x0 = inputs
+    memory, problems, iterations = actor.cold_start(1), [], []
+    for k in range(len(obs)):
+        start, cost, init, _ = planner(obs[k], x0[k], memory)
+        sol = solve(start, cost, init)
+        problems.append((start, cost, init))
+        iterations.append(int(sol.iterations[0]))
+        memory = {**memory, "u": sol.u, "ok": jnp.ones_like(memory["ok"])}
+    full, cold = baseline_call(run, group)
+    floor = jax.jit(lambda o, x, m: (o.sum() + x.sum(), m))
+    times = {
+        "call": timed(full, inputs, cold, calls),
+        "dispatch_floor": timed(floor, inputs, cold, calls),
+        "planner": timed(planner, inputs, cold, calls),
+    }
+    jax.block_until_ready(solve(*problems[0]))
+    t_solve = np.empty(calls)
+    for i in range(calls):
+        tic = time.perf_counter()
+        jax.block_until_ready(solve(*problems[i % len(problems)]).u)
+        t_solve[i] = time.perf_counter() - tic
+    times["solve"] = t_solve
+    out = {f"{k}_median_ms": 1e3 * float(np.median(t)) for k, t in times.items()}
+    out["solve_mean_iterations"] = float(np.mean(iterations))
+    return out
+
+
 def main() -> None:
     from train import write_json  # this folder's training benchmark
 
@@ -88,6 +141,11 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=2000)
     parser.add_argument("--steps", type=int, default=200, help="recorded steps (cycled)")
     parser.add_argument("--json", default=None)
+    parser.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="also time the parts of each MPC actor's call (dispatch, planner, solve)",
+    )
     args = parser.parse_args()
     rows = []
     for path in args.runs:
@@ -115,6 +173,9 @@ def main() -> None:
                     "jitted_median_ms": 1e3 * float(np.median(t_base)),
                     "jitted_p99_ms": 1e3 * float(np.percentile(t_base, 99)),
                 }
+                if args.breakdown and row["actor"] == "mpc":
+                    row["breakdown"] = breakdown(run, group, inputs[agent], args.calls)
+                    print(f"{path} {agent:9s} parts:", row["breakdown"], flush=True)
                 rows.append(row)
                 print(
                     f"{path} {agent:9s} {row['actor']}: exported median"

@@ -109,8 +109,8 @@ class _Rows:
 
 def model(ocp: OCP, v: jax.Array, params: condense.Params, scale: jax.Array):
     """Scaled Gauss-Newton model of B problems: q (B, n), H (B, n, n), g (B, M), rows."""
-    q, H, g_all, G = _model_arrays(ocp, v, params)
-    return scale[:, None] * q, scale[:, None, None] * H, g_all, _Rows(G, v.shape[1])
+    q, H, g_all, G = _scaled(_model_arrays(ocp, v, params), scale)
+    return q, H, g_all, _Rows(G, v.shape[1])
 
 
 def _model_arrays(ocp: OCP, v: jax.Array, params: condense.Params):

@@ -1,13 +1,16 @@
-"""The forward solve of this checkout's interior point against a git revision's, in one process.
+"""The forward solve of this checkout's MPC solver against a git revision's, in one process.
 
-``marlmpc/mpc/interior_point.py`` as it was at ``--baseline`` is loaded as a second module
-(its imports, condense and linalg, are this checkout's), and both ``run`` the same batched
-problems (``benchmarks/mpc.py``'s random problems of each model, float32) from the same
-start: cold (the references' controls, as ``solve`` starts without a warm start) and warm
-(the converged controls perturbed by 1 % of the box, as a rollout's next step starts).
-Calls of the two alternate; per setting the median time of each, their ratio, the
-iterations and the largest difference of the solutions. ``python benchmarks/mpc_revision.py
---baseline REV [--batch 256 1 --repeats 30 --json OUT]``.
+``marlmpc/mpc/interior_point.py`` and ``marlmpc/mpc/condense.py`` (the model: RK4
+rollout, its Jacobian and the Gauss-Newton arrays) as they were at ``--baseline`` are
+loaded as second modules, the old interior point calling the old condense (``--old``
+picks which of the two come from the revision; linalg and the OCP are this checkout's),
+and both ``run`` the same batched problems (``benchmarks/mpc.py``'s random problems of
+each model, float32) from the same start: cold (the references' controls, as ``solve``
+starts without a warm start) and warm (the converged controls perturbed by 1 % of the
+box, as a rollout's next step starts). Calls of the two alternate; per setting the median
+time of each, their ratio, the iterations and the largest difference of the solutions.
+``python benchmarks/mpc_revision.py --baseline REV [--old condense --batch 256 1
+--repeats 30 --json OUT]``.
 """
 
 from __future__ import annotations
@@ -30,20 +33,32 @@ from marlmpc.mpc.ocp import SolverSettings
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def interior_point_at(rev: str):
-    """``marlmpc.mpc.interior_point`` as of git revision ``rev``, as a module of its own."""
-    src = subprocess.run(
-        ["git", "show", f"{rev}:marlmpc/mpc/interior_point.py"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-    )
-    if src.returncode != 0:
-        raise SystemExit(f"no interior point at revision {rev!r}: {src.stderr.strip()}")
-    spec = importlib.util.spec_from_loader(f"interior_point_{rev}", loader=None)
+def module_at(rev: str | None, name: str):
+    """``marlmpc.mpc.<name>`` as of git revision ``rev`` (None: this checkout's file), as a
+    module of its own."""
+    path = f"marlmpc/mpc/{name}.py"
+    if rev is None:
+        text = (ROOT / path).read_text()
+    else:
+        src = subprocess.run(
+            ["git", "show", f"{rev}:{path}"], cwd=ROOT, capture_output=True, text=True
+        )
+        if src.returncode != 0:
+            raise SystemExit(f"no {path} at revision {rev!r}: {src.stderr.strip()}")
+        text = src.stdout
+    spec = importlib.util.spec_from_loader(f"{name}_{rev or 'checkout'}", loader=None)
     module = importlib.util.module_from_spec(spec)
-    exec(compile(src.stdout, f"{rev}:marlmpc/mpc/interior_point.py", "exec"), module.__dict__)
+    exec(compile(text, f"{rev or 'checkout'}:{path}", "exec"), module.__dict__)
     return module
+
+
+def solver_at(rev: str, old: list[str]):
+    """An interior point made of revision ``rev``'s modules named in ``old``
+    ("interior_point", "condense") and this checkout's others."""
+    ip = module_at(rev if "interior_point" in old else None, "interior_point")
+    if "condense" in old:
+        ip.condense = module_at(rev, "condense")
+    return ip
 
 
 def _start(ocp, x0, cost, u):
@@ -115,9 +130,16 @@ def main() -> None:
     parser.add_argument("--models", nargs="+", default=["quadrotor", "rover"])
     parser.add_argument("--batch", type=int, nargs="+", default=[256, 1])
     parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument(
+        "--old",
+        nargs="+",
+        default=["interior_point", "condense"],
+        choices=["interior_point", "condense"],
+        help="the modules taken from the baseline revision",
+    )
     parser.add_argument("--json", default=None)
     args = parser.parse_args()
-    old = interior_point_at(args.baseline)
+    old = solver_at(args.baseline, args.old)
     rows = []
     for kind in args.models:
         for batch in args.batch:

@@ -13,8 +13,11 @@ threads on every core (``--cpu all``), on one core
 (``pinned``) and with the rollout on one core and the update on every core (``phased``,
 ``marlmpc.hostcpu``); ``split`` runs the rollout split by worlds over one CPU device per
 core (``marlmpc.mappo.sharding``, what ``marlmpc train`` does by default) and the update on
-the first. Run: ``python benchmarks/train.py [--worlds 128 --rollout 256 --mpc-update
-resolve linearized --mpc-hessian forward reverse --cpu all pinned phased split]``.
+the first. ``--rounds R`` then times one iteration of every configuration per round, in turn,
+and takes the ratios from the medians (on a VM whose speed drifts, back-to-back timings of
+the same program differed by 1.6x). Run: ``python benchmarks/train.py [--worlds 128
+--rollout 256 --mpc-update resolve linearized --mpc-hessian model forward reverse --cpu all
+pinned phased split --rounds 5]``.
 """
 
 from __future__ import annotations
@@ -87,8 +90,23 @@ def measure(
         if layout == "one":
             algo.placement = _placement(cpu)
         r = _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_update_mode)
-        results.append({**r, "cpu": cpu, "compile_s": compile_s})
+        run = (algo, ts, algo.placement)
+        results.append({**r, "cpu": cpu, "compile_s": compile_s, "_run": run})
     return results
+
+
+def interleave(rows: list[dict], rounds: int) -> None:
+    """Time one iteration of every row's run per round, the rows in turn, and store the
+    median as ``iteration_interleaved_s``: a machine whose speed drifts (a shared VM) then
+    slows every row alike, so their ratios hold where back-to-back timings do not."""
+    times = [[] for _ in rows]
+    for _ in range(rounds):
+        for r, t in zip(rows, times, strict=True):
+            algo, ts, placement = r["_run"]
+            algo.placement = placement
+            t.append(timed(lambda s, algo=algo: algo.iteration(s)[1], ts))
+    for r, t in zip(rows, times, strict=True):
+        r["iteration_interleaved_s"] = sorted(t)[len(t) // 2]
 
 
 def _placement(cpu: str):
@@ -176,6 +194,13 @@ def main() -> None:
     parser.add_argument("--worlds", type=int, default=128)
     parser.add_argument("--rollout", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument(
+        "--rounds",
+        type=int,
+        default=0,
+        help="then time an iteration of every configuration per round, in turn, this many"
+        " rounds; the ratios use their medians (0: the back-to-back timings)",
+    )
     parser.add_argument("--envs", nargs="+", default=["landing", "pursuit_evasion"])
     parser.add_argument("--json", default=None, help="also write the results here")
     parser.add_argument(
@@ -195,8 +220,8 @@ def main() -> None:
     parser.add_argument(
         "--mpc-hessian",
         nargs="+",
-        default=["forward"],
-        choices=["forward", "reverse"],
+        default=["model"],
+        choices=["model", "forward", "reverse"],
         help="how the MPC actors differentiate the exact Hessian (actor.mpc_hessian)",
     )
     parser.add_argument(
@@ -250,10 +275,20 @@ def main() -> None:
                         f" {r['update_s']:.2f} s)"
                     )
         ours = results[start:]
+        key = "iteration_s"
+        if args.rounds:
+            interleave(ours, args.rounds)
+            key = "iteration_interleaved_s"
+            for r in ours:
+                print(
+                    f"{env_name:16s} {r['actor']} {r['mpc_update'] or ''} {r['mpc_hessian'] or ''}"
+                    f" cpu {r['cpu']}: iteration {r[key]:.2f} s, median of {args.rounds}"
+                    " interleaved rounds"
+                )
         for cpu in args.cpu:
             mlp = next(r for r in ours if r["actor"] == "mlp" and r["cpu"] == cpu)
             for mpc in (r for r in ours if r["actor"] == "mpc" and r["cpu"] == cpu):
-                ratio = mpc["iteration_s"] / mlp["iteration_s"]
+                ratio = mpc[key] / mlp[key]
                 its = mpc["mpc_iterations"] or "default"
                 print(
                     f"{env_name:16s} cpu {cpu}: MPC {mpc['mpc_update']} (iterations {its},"
@@ -270,8 +305,10 @@ def main() -> None:
                 )  # fmt: skip
                 print(
                     f"{env_name:16s} {r['actor']} {r['mpc_update'] or ''}: {r['cpu']} / all cores"
-                    f" speed {base['iteration_s'] / r['iteration_s']:.2f}x"
+                    f" speed {base[key] / r[key]:.2f}x"
                 )
+        for r in ours:
+            r.pop("_run")
     write_json(args.json, results)
 
 

@@ -102,7 +102,7 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
             delay_steps=config.mpc_delay_steps,
             constraints=_constraints(config.mpc_constraints, spec, config.mpc_constraint_penalty),
             thrust_adaptation_s=config.mpc_thrust_adaptation_s if model.gain_ocp else 0.0,
-            hessian=config.mpc_hessian,
+            hessian=None if config.mpc_hessian == "model" else config.mpc_hessian,
         )
         if actor.state_dim != spec.mpc_state_dim:
             raise ValueError(

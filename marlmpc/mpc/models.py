@@ -43,7 +43,12 @@ def quadrotor_ocp(
 ) -> OCP:
     """crazyflow so_rpy (cf2x_T350 coefficients, given mass in kg) with the shared action
     bounds of ``marlmpc.dynamics.quadrotor.action_bounds``; with ``thrust_gain_state`` the
-    13-state model whose last state scales the thrust (``so_rpy_adaptive_dynamics``)."""
+    13-state model whose last state scales the thrust (``so_rpy_adaptive_dynamics``).
+
+    Its exact Hessian is differentiated reverse over reverse (``OCP.hessian``): the
+    rotation's many nonlinear terms make that 3x faster than forward over forward for the
+    Hessian, 1.4x for a solve with its sensitivities (``benchmarks/mpc_hessian.py``); the
+    rover keeps forward over forward, faster for its few nonlinear terms."""
     low, high = quadrotor.action_bounds(mass)
     params = quadrotor.so_rpy_params(mass)
     if thrust_gain_state:
@@ -58,4 +63,5 @@ def quadrotor_ocp(
         horizon=horizon,
         u_lower=low,
         u_upper=high,
+        hessian="reverse",
     )

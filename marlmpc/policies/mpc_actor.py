@@ -346,7 +346,7 @@ def make_mpc_actor(
     delay_steps: int = 0,
     constraints: StateConstraints | None = None,
     thrust_adaptation_s: float = 0.0,
-    hessian: str = "forward",
+    hessian: str | None = None,
 ) -> MPCActor:
     """MPC actor of a robot's MPC model and cost table, with the agent's action box.
 
@@ -370,7 +370,8 @@ def make_mpc_actor(
             (``MPCActor.adaptation``; the model must have a gain state,
             ``MPCModel.gain_ocp``); 0: none.
         hessian: how the MPC differentiates its exact Lagrangian Hessian (``OCP.hessian``:
-            "forward" or "reverse"); the same Hessian either way, at different costs.
+            "forward" or "reverse"; None: as the model's OCP says, for the published models
+            the faster way for each); the same Hessian either way, at different costs.
 
     Raises:
         ValueError: an unknown cost name; action bounds that are not (nu,); dynamics that do
@@ -385,7 +386,8 @@ def make_mpc_actor(
         adaptation = GainAdaptation(float(thrust_adaptation_s), model.gain_measured)
     # The MPC's input box is the agent's action range, so u0 maps into [-1, 1].
     ocp = model.build(horizon, dt, action_low, action_high, gain_state=adaptation is not None)
-    ocp = dataclasses.replace(ocp, hessian=hessian)
+    if hessian is not None:
+        ocp = dataclasses.replace(ocp, hessian=hessian)
     low, high = ocp.u_lower, ocp.u_upper
     groups = with_overrides(model.costs, cost_overrides, f"{model.name} MPC cost")
     layout = build_layout(groups, ocp.nx - (adaptation is not None), ocp.nu, ocp.horizon, low, high)

@@ -26,6 +26,7 @@ nav:
       - policies/index.md
       - landing_mpc_robust: policies/landing_mpc_robust.md
       - landing_mpc_safe: policies/landing_mpc_safe.md
+      - landing_mlp_robust: policies/landing_mlp_robust.md
       - landing_mpc: policies/landing_mpc.md
       - landing_mlp_256x2: policies/landing_mlp_256x2.md
       - pe_mpc_256x2: policies/pe_mpc_256x2.md

@@ -3,7 +3,9 @@
 # (TransferConfig(), marlmpc.envs.landing.transfer): latency 0-2 control steps, 1.5x its
 # mass, thrust, wheel-speed and motion-capture errors, the drone's state estimator in front
 # of both actors; no delay compensation (an MLP has no model). The critic sees the exact
-# state. docs/results/landing.md, "Robust landing".
+# state. The MLP sees its last two commands (actor.mlp_action_history: the latency is up to
+# two steps), as learned flight policies are given their action history; the same run
+# without it collapsed to hovering. docs/results/landing.md, "Robust landing".
 env: landing
 env_kwargs:
   transfer:
@@ -24,6 +26,7 @@ total_world_steps: 30000000
 actor:
   kind: mlp
   mlp_mean: tanh
+  mlp_action_history: 2
 ppo:
   lr: 1.0e-4
   lr_end: 1.0e-5

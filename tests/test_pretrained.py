@@ -17,7 +17,11 @@ import pytest
 from marlmpc.eval.evaluate import evaluate_run
 from marlmpc.resources import pretrained_dir
 
-QUOTED_TRANSFER = {"landing_mpc_robust": 0.755, "landing_mpc_safe": 0.97}
+QUOTED_TRANSFER = {
+    "landing_mlp_robust": 0.545,
+    "landing_mpc_robust": 0.755,
+    "landing_mpc_safe": 0.98,
+}
 """Transfer-world landing rates quoted on docs/results/landing.md ("Robust landing") and
 docs/results/constraints.md."""
 
@@ -32,7 +36,8 @@ SHIPPED = {
     "landing_mpc": ("landing_rate", 6, 0.805),
     "landing_mlp_256x2": ("landing_rate", 6, 0.985),
     "landing_mpc_robust": ("landing_rate", 6, 0.995),
-    "landing_mpc_safe": ("landing_rate", 6, 0.99),
+    "landing_mlp_robust": ("landing_rate", 6, 0.72),
+    "landing_mpc_safe": ("landing_rate", 6, 0.995),
 }
 
 
@@ -52,7 +57,7 @@ with state constraints (issue 31's target; quoted: 0 of 1,000, docs/results/cons
 
 TRANSFER_ONLY = {"landing_mpc_safe"}
 """Held to its transfer-world rate only: the robust policy's parameters with the drone's
-state constraints and thrust adaptation on (their nominal rate, 198 of 200, is on
+state constraints and thrust adaptation on (their nominal rate, 199 of 200, is on
 docs/results/constraints.md). The transfer world is where both act; a second evaluation
 of the constrained solver would add about 3 minutes to CI."""
 

@@ -96,7 +96,12 @@ def _actor_card(actor: Any) -> dict[str, Any]:
                 "cost_parameters": actor.n_params,
             },
         }
-    return {"kind": "mlp", "hidden": list(actor.hidden), "tanh_mean": actor.tanh_mean}
+    return {
+        "kind": "mlp",
+        "hidden": list(actor.hidden),
+        "tanh_mean": actor.tanh_mean,
+        "action_history": actor.action_history,
+    }
 
 
 def export_run(

@@ -77,6 +77,12 @@ class ActorConfig:
     """MLP actors only: the Gaussian mean is the last layer's output ('linear'; the env clips
     the sampled action to the box) or its tanh ('tanh', bounded to (-1, 1), as the authors'
     MLP policies on both tasks)."""
+    mlp_action_history: int = 0
+    """MLP actors only: the network also sees the last this many commands the agent sent,
+    oldest first, in normalized action units (zeros before the episode's first), as
+    learned flight policies are given their recent actions to act through a command
+    latency (``MLPActor.action_history``; 0, the published setting: the observation
+    alone)."""
     log_std_init: float | tuple[float, ...] | None = None
     """Initial learned state-independent log-std of the Gaussian: one value for every action,
     one per action, or None for the env's published per-agent values (``AgentSpec``)."""

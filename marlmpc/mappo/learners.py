@@ -56,6 +56,11 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
             raise ValueError(f"actor.{field} is a setting of MPC actors; an MLP has no model")
     if config.kind == "mpc" and config.mlp_mean != "linear":
         raise ValueError("actor.mlp_mean is a setting of MLP actors; the MPC bounds its own")
+    if config.kind == "mpc" and config.mlp_action_history:
+        raise ValueError(
+            "actor.mlp_action_history is a setting of MLP actors; an MPC actor compensates a"
+            " latency with actor.mpc_delay_steps"
+        )
     log_std = spec.log_std_init if config.log_std_init is None else config.log_std_init
     log_std = tuple(float(v) for v in np.broadcast_to(np.asarray(log_std, float), (spec.act_dim,)))
     if config.kind == "mlp":
@@ -71,6 +76,7 @@ def make_actor(config: ActorConfig, spec: AgentSpec, env_specs: Iterable[AgentSp
             log_std,
             spec.discrete,
             tanh_mean=config.mlp_mean == "tanh",
+            action_history=config.mlp_action_history,
         )
     if config.kind == "mpc" and spec.discrete:
         raise ValueError("actor.kind 'mpc' needs continuous actions; this env's are discrete")

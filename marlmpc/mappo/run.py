@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import yaml
 
 from marlmpc.envs.base import with_worlds
@@ -245,6 +246,7 @@ def start_from(state: TrainState, source: Path, env: Any = None) -> TrainState:
     src_env = make_env(src_config) if env is None else with_worlds(env, src_config.ppo.n_worlds)
     template = MAPPO(src_env, src_config).template()
     src = checkpoint.restore(saved, template)
+    src = src.replace(params=_with_history_inputs(src.params, state.params, src_config))
     shapes = lambda t: jax.tree.map(lambda x: (x.shape, x.dtype), t)  # noqa: E731
     for part in ("params", "value_stats"):
         mine, theirs = getattr(state, part), getattr(src, part)
@@ -254,6 +256,31 @@ def start_from(state: TrainState, source: Path, env: Any = None) -> TrainState:
                 " or network size)"
             )
     return state.replace(params=src.params, value_stats=src.value_stats)
+
+
+def _with_history_inputs(theirs: dict, mine: dict, src_config: TrainConfig) -> dict:
+    """``theirs`` (a source run's parameters) with zero input weights for the commands of
+    an MLP action history that this run's actors see and the source's did not
+    (``actor.mlp_action_history`` larger here): the widened network computes the source's
+    function until training moves those weights. The source's history inputs, the most
+    recent commands, keep theirs. Anything else is left for the shape check to name."""
+    out = dict(theirs)
+    for name, group in theirs.items():
+        net = group.get("actor", {}).get("net") if isinstance(group, dict) else None
+        target = mine.get(name, {}).get("actor", {}).get("net")
+        if src_config.actor.kind != "mlp" or net is None or target is None:
+            continue
+        w, want = net["layers"][0]["w"], target["layers"][0]["w"]
+        extra = want.shape[0] - w.shape[0]
+        if extra <= 0 or w.shape[1:] != want.shape[1:]:
+            continue
+        act_dim = net["layers"][-1]["w"].shape[-1]
+        obs_dim = w.shape[0] - src_config.actor.mlp_action_history * act_dim
+        zeros = jnp.zeros((extra, *w.shape[1:]), w.dtype)
+        wide = jnp.concatenate([w[:obs_dim], zeros, w[obs_dim:]], axis=0)
+        layers = ({**net["layers"][0], "w": wide}, *net["layers"][1:])
+        out[name] = {**group, "actor": {**group["actor"], "net": {**net, "layers": layers}}}
+    return out
 
 
 def carry_over(

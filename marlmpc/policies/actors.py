@@ -56,6 +56,13 @@ class MLPActor:
         tanh_mean: pass the Gaussian mean through tanh, bounding it to (-1, 1) as the
             authors' MLP policies do; otherwise it is the last layer's linear output and
             only the env's clip of the sampled action bounds the command.
+        action_history: H, the number of commands last sent that the network sees after
+            the observation (its input is obs_dim + H act_dim long): the carried ``warm``
+            is their (B, H, act_dim) array, oldest first, zeros before the first command
+            of an episode. 0: the network sees the observation alone (the paper's actor).
+            With a command latency the state an agent observes does not yet show the
+            commands in flight; the history gives the network what a model-based actor
+            propagates through.
     """
 
     obs_dim: int
@@ -64,38 +71,56 @@ class MLPActor:
     log_std_init: float | tuple[float, ...] = -0.5
     discrete: bool = False
     tanh_mean: bool = False
+    action_history: int = 0
 
     def __post_init__(self):
         if self.discrete and self.tanh_mean:
             raise ValueError("tanh_mean bounds a Gaussian mean; a discrete actor has logits")
+        if self.action_history < 0:
+            raise ValueError(f"action_history must be >= 0, got {self.action_history}")
+        if self.discrete and self.action_history:
+            raise ValueError("action_history feeds back Gaussian commands; these are discrete")
+
+    @property
+    def input_dim(self) -> int:
+        """Length of the network's input: the observation and the action history."""
+        return self.obs_dim + self.action_history * self.act_dim
 
     def init(self, key: jax.Array) -> dict:
-        net = mlp_init(key, (self.obs_dim, *self.hidden, self.act_dim), out_gain=0.01)
+        net = mlp_init(key, (self.input_dim, *self.hidden, self.act_dim), out_gain=0.01)
         if self.discrete:
             return {"net": net}
         log_std = jnp.broadcast_to(jnp.asarray(self.log_std_init, jnp.float32), (self.act_dim,))
         return {"net": net, "log_std": log_std}
 
-    def cold_start(self, batch: int) -> tuple:
-        """Warm-start data for ``batch`` fresh episodes: the MLP has none."""
-        del batch
-        return ()
+    def cold_start(self, batch: int):
+        """Carried state of ``batch`` fresh episodes: no commands sent, (batch, H, act_dim)
+        zeros with an action history, else nothing (``()``)."""
+        if not self.action_history:
+            return ()
+        return jnp.zeros((batch, self.action_history, self.act_dim), jnp.float32)
 
     def record(self, warm, action: jax.Array):
-        """Carried state after sending ``action``: the MLP carries none."""
-        del action
-        return warm
+        """Carried state after sending ``action`` (B, act_dim): the history shifted by one,
+        ``action`` last (unchanged without a history)."""
+        if not self.action_history:
+            return warm
+        return jnp.concatenate([warm[:, 1:], action[:, None].astype(warm.dtype)], axis=1)
 
     def __call__(self, params: dict, obs: jax.Array, mpc_x0: jax.Array, warm) -> ActorOutput:
-        """obs (B, obs_dim) -> ActorOutput; ``mpc_x0`` and ``warm`` are unused."""
-        del mpc_x0, warm
-        mean = mlp_apply(params["net"], obs)
+        """obs (B, obs_dim) and, with an action history, ``warm`` (B, H, act_dim) ->
+        ActorOutput; ``mpc_x0`` is unused."""
+        del mpc_x0
+        x = obs
+        if self.action_history:
+            x = jnp.concatenate([obs, warm.reshape(obs.shape[0], -1).astype(obs.dtype)], -1)
+        mean = mlp_apply(params["net"], x)
         if self.tanh_mean:
             mean = jnp.tanh(mean)
         converged = jnp.ones(mean.shape[:-1], bool)
         if self.discrete:
             return ActorOutput(mean, jnp.zeros((self.act_dim,)), (), converged, discrete=True)
-        return ActorOutput(mean, params["log_std"], (), converged)
+        return ActorOutput(mean, params["log_std"], warm, converged)
 
 
 @dataclass(frozen=True)

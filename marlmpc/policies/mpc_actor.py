@@ -405,6 +405,8 @@ def make_mpc_actor(
                 f"{constraints.name} constraints assume an MPC step of {constraints.dt} s,"
                 f" the actor's is {dt} s (actor.mpc_dt)"
             )
+        if delay_steps:
+            constraints = dataclasses.replace(constraints, stage_offset=int(delay_steps))
         ocp = dataclasses.replace(
             ocp,
             soft=constraints.saturated_rows,

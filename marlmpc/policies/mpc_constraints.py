@@ -66,6 +66,11 @@ class StateConstraints:
             rows. False keeps the Gauss-Newton Hessian: at the paper's 2 x 20 ms horizon
             the evader constraints then cost 1.6x an unconstrained solve instead of 15x,
             to the same controls within 4e-5 (``benchmarks/mpc_soft.py``).
+        stage_offset: control steps from the observation the parameters come from to the
+            MPC's stage 0; the rows see stage k as k + stage_offset, so that a neighbour
+            predicted from its observed position is where it will be. An actor that
+            compensates a delay of d steps starts its MPC d steps after the observation
+            and sets it to d (``make_mpc_actor``).
     """
 
     name: str
@@ -76,16 +81,19 @@ class StateConstraints:
     soft_max: float = 0.5
     dt: float | None = None
     exact_curvature: bool = False
+    stage_offset: int = 0
 
     def __post_init__(self) -> None:
         if not callable(self.rows) or not callable(self.params):
             raise TypeError(f"{self.name} constraints: rows and params must be callable")
         if self.n_params < 0:
             raise ValueError(f"{self.name} constraints: n_params must be >= 0")
+        if self.stage_offset < 0:
+            raise ValueError(f"{self.name} constraints: stage_offset must be >= 0")
 
     def saturated_rows(self, x, x_next, u, p, k) -> jax.Array:
-        """The rows as the MPC sees them: ``saturate(rows(...), soft_max)``."""
-        return saturate(self.rows(x, x_next, u, p, k), self.soft_max)
+        """The rows as the MPC sees them: ``saturate(rows(..., k + stage_offset), soft_max)``."""
+        return saturate(self.rows(x, x_next, u, p, k + self.stage_offset), self.soft_max)
 
     def check_params(self, obs_dim: int) -> None:
         """Trace ``params`` on an abstract (2, obs_dim) observation; raise naming the

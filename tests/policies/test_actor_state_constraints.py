@@ -141,14 +141,44 @@ def test_the_landing_drone_may_not_sink_or_tilt_fast_near_the_pad_and_the_rover_
     allowed = landing_constraints.SINK_FRACTION * 0.05 + landing_constraints.SINK_GAIN * (
         0.2 - env.cfg.contact_height
     )
+    still = jnp.zeros(2)  # the rover's world velocity (p)
     fast, slow = x.at[8].set(-(allowed + 0.1)), x.at[8].set(-(allowed - 0.1))
-    assert float(cons.rows(x, fast, None, jnp.zeros(0), 0)[0]) == pytest.approx(0.1, abs=1e-6)
-    assert float(cons.rows(x, slow, None, jnp.zeros(0), 0)[0]) == pytest.approx(-0.1, abs=1e-6)
+    assert float(cons.rows(x, fast, None, still, 0)[0]) == pytest.approx(0.1, abs=1e-6)
+    assert float(cons.rows(x, slow, None, still, 0)[0]) == pytest.approx(-0.1, abs=1e-6)
     # Rolling further over just above contact breaks the tilt barrier; level flight holds it.
     low = jnp.zeros(12).at[2].set(env.cfg.contact_height)
     tilted = low.at[3].set(0.06)
-    assert float(jnp.max(cons.rows(low, tilted, None, jnp.zeros(0), 0)[1:])) > 0
-    assert float(jnp.max(cons.rows(low, low, None, jnp.zeros(0), 0)[1:])) < 0
+    assert float(jnp.max(cons.rows(low, tilted, None, still, 0)[1:-1])) > 0
+    assert float(jnp.max(cons.rows(low, low, None, still, 0)[1:-1])) < 0
+    # The funnel: 1 cm above contact, sinking 5 mm a step, the drone may go on down over
+    # the pad centre but not 6 cm off it, nor where the moving pad will have left it.
+    zc, r0 = env.cfg.contact_height, landing_constraints.FUNNEL_FRACTION * 0.05
+    above = jnp.zeros(12).at[2].set(zc + 0.01)
+    lower = above.at[2].add(-0.005)
+    assert float(cons.rows(above, lower, None, still, 0)[-1]) < 0
+    off = jnp.asarray(0.06)
+    assert float(cons.rows(above.at[0].set(off), lower.at[0].set(off), None, still, 0)[-1]) > 0
+    moving = jnp.asarray([-1.0, 0.0])  # 2 cm a step away from the drone's side
+    near = r0 - 0.005
+    row = cons.rows(above.at[0].set(near), lower.at[0].set(near), None, moving, 1)[-1]
+    assert float(row) > 0
+    # Far from the pad only the last FUNNEL_HEIGHT above contact is closed.
+    far = jnp.zeros(12).at[0].set(3.0)
+    for z, sign in ((zc + 2 * landing_constraints.FUNNEL_HEIGHT, -1), (zc + 0.01, 1)):
+        h = far.at[2].set(z)
+        assert sign * float(cons.rows(h, h.at[2].add(-0.002), None, still, 0)[-1]) > 0
+    obs, _ = env.reset(jax.random.key(0))
+    np.testing.assert_array_equal(
+        np.asarray(cons.params(obs["drone"])), np.asarray(obs["drone"][:, 20:22])
+    )
     config = ActorConfig(kind="mpc", mpc_constraints="safe")
     assert make_actor(config, drone).constraints is cons
     assert make_actor(config, rover).constraints is None
+    # An actor that compensates a delay sees the rows d stages later (the pad moved on).
+    delayed = make_actor(dataclasses.replace(config, mpc_delay_steps=1), drone).constraints
+    assert delayed.stage_offset == 1 and cons.stage_offset == 0
+    a, b = above.at[0].set(near), lower.at[0].set(near)
+    np.testing.assert_allclose(
+        np.asarray(delayed.saturated_rows(a, b, None, moving, 0)),
+        np.asarray(cons.saturated_rows(a, b, None, moving, 1)),
+    )

@@ -1,15 +1,19 @@
-"""The landing drone's state constraints ("safe"): no hard or tilted touchdowns.
+"""The landing drone's state constraints ("safe"): no hard, tilted or off-centre touchdowns.
 
 What the drone's MPC may carry (``AgentSpec.mpc_constraints``, chosen by
 ``actor.mpc_constraints: safe``; the rover offers none under that name): per stage, a
 sink-rate envelope and a tilt envelope that both tighten with the height above the pad,
 down to the landing criteria at contact (``marlmpc.envs.landing.events``: sink slower than
-the level's ``landing_max_descent_speed``, |roll|, |pitch| below ``landing_max_tilt``).
+the level's ``landing_max_descent_speed``, |roll|, |pitch| below ``landing_max_tilt``), and
+a funnel over the pad that lets the drone reach contact only near the pad centre (the
+criterion d_xy below the level's ``landing_zone_radius``).
 The shipped MPC's crashes at level 6 are mostly "too fast down" and "outside the zone"
 (``docs/results/landing.md``).
 
-The drone's MPC state is already relative to the pad centre (``env.mpc_state``), so the
-rows need no parameters from the observation (p is empty). Their form:
+The drone's MPC state is relative to the pad centre at the time of the observation
+(``env.mpc_state``); the funnel predicts the pad at the rover's observed world velocity
+(p, 2 components of the drone's observation), the other rows need no parameters. Their
+form:
 
 - sink: -v_z(x_{k+1}) <= v_0 + k_v max(z(x_{k+1}) - z_c, 0), with v_0 a fraction of the
   tightest level's touchdown limit and z_c the contact height. The thrust moves v_z within
@@ -18,7 +22,15 @@ rows need no parameters from the observation (p is empty). Their form:
   h = t(z) - s angle - tau s rate for roll and pitch and s = +-1, with the envelope
   t(z) = t_0 + k_t max(z - z_c, 0): the attitude answers its command one integration
   later, so the rate enters the barrier and the condition lets h fall only by a fraction
-  gamma a step.
+  gamma a step;
+- funnel: the barrier condition on h = z - z_c - min(k_f (d - r_0), z_f), with d the
+  horizontal distance to the pad centre predicted at stage k (the pad moved by k dt v_r):
+  within r_0 of the centre h > 0 down to contact and the descent is free; between r_0 and
+  r_0 + z_f / k_f the drone may come no lower than k_f (d - r_0) above contact; farther
+  out no lower than z_f. A drone off-centre above the pad holds its height (the condition
+  lets h fall by gamma a step, so it nears the funnel's wall ever slower) until its
+  horizontal error is below r_0 + height / k_f. Only the last z_f of height are gated, so
+  the approach from afar is unchanged.
 """
 
 from __future__ import annotations
@@ -43,9 +55,9 @@ limit with k_v = 1.5 landed 48 (14 too fast down), 0.3 with 1.5 landed 53 (8), 0
 0.75 56 (5), 0.2 with 1.0 55 (5), 0 with 1.0 58 (3); without the rows it landed 47 (15 too
 fast down). With 0.2 and 1.0 on the robust parameters (200 trials, seed 1): 199 of 200
 nominal, none too fast; 162 of 200 in the transfer world, 15 too fast (unconstrained 151,
-35). With the MPC's thrust adaptation as well (``pretrained/landing_mpc_safe``), 198 and
-194 of 200, none too fast: the rows bound the predictions of a model with the drone's
-estimated thrust gain.
+35). With the MPC's thrust adaptation as well, 198 and 194 of 200, none too fast: the rows
+bound the predictions of a model with the drone's estimated thrust gain; with the funnel
+too (``pretrained/landing_mpc_safe``), 199 and 196.
 """
 SINK_GAIN = 1.0
 """k_v (1/s): allowed sink rate per m above contact (0.51 m/s at 0.5 m)."""
@@ -56,7 +68,15 @@ TILT_GAIN = 0.5
 TILT_REACTION_S = 0.05
 """tau, s."""
 GAMMA = 0.3
-"""Barrier decay per 20 ms control step of the tilt rows."""
+"""Barrier decay per 20 ms control step of the tilt and funnel rows."""
+FUNNEL_FRACTION = 0.8
+"""r_0: this fraction of the tightest level's landing-zone radius (0.04 m of 0.05 m)."""
+FUNNEL_SLOPE = 1.0
+"""k_f: height above contact per m of horizontal distance beyond r_0 (m/m)."""
+FUNNEL_HEIGHT = 0.05
+"""z_f: the funnel's height above contact, m (off the pad the drone stays this high)."""
+ROVER_VELOCITY = slice(20, 22)
+"""The rover's world-frame (v_x, v_y) in the drone's observation (``DRONE_OBS_LAYOUT``)."""
 
 
 def drone_constraints(cfg, levels) -> StateConstraints:
@@ -65,6 +85,8 @@ def drone_constraints(cfg, levels) -> StateConstraints:
     v0 = SINK_FRACTION * float(np.min(np.asarray(levels.landing_max_descent_speed)))
     t0 = TILT_FRACTION * cfg.landing_max_tilt
     zc = cfg.contact_height
+    r0 = FUNNEL_FRACTION * float(np.min(np.asarray(levels.landing_zone_radius)))
+    dt = float(cfg.dt)
 
     def height(x):
         return jnp.maximum(x[2] - zc, 0.0)
@@ -76,13 +98,19 @@ def drone_constraints(cfg, levels) -> StateConstraints:
             [allowed - angles - TILT_REACTION_S * rates, allowed + angles + TILT_REACTION_S * rates]
         )
 
+    def funnel_barrier(x, rover_vel, k):
+        offset = x[:2] - (k * dt) * rover_vel
+        d = jnp.sqrt(jnp.sum(offset**2) + 1e-8)
+        return x[2] - zc - jnp.minimum(FUNNEL_SLOPE * (d - r0), FUNNEL_HEIGHT)
+
     def rows(x, x_next, u, p, k):
-        del u, p, k
+        del u
         sink = -x_next[8] - (v0 + SINK_GAIN * height(x_next))
         tilt = barrier_condition(tilt_barriers(x), tilt_barriers(x_next), GAMMA)
-        return jnp.concatenate([sink[None], tilt])
+        funnel = barrier_condition(funnel_barrier(x, p, k), funnel_barrier(x_next, p, k + 1), GAMMA)
+        return jnp.concatenate([sink[None], tilt, funnel[None]])
 
     def params(obs: jax.Array) -> jax.Array:
-        return jnp.zeros((obs.shape[0], 0), obs.dtype)
+        return obs[:, ROVER_VELOCITY]
 
-    return StateConstraints("touchdown", rows, 0, params, soft_max=0.5)
+    return StateConstraints("touchdown", rows, 2, params, soft_max=0.5, dt=dt)

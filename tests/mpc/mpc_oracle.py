@@ -240,3 +240,30 @@ def finite_difference_error(
             compared += 1
             worst = max(worst, np.abs(0.5 * (forward + backward) - J[i, :, j]).max())
     return worst, compared, skipped
+
+
+def soft_solves_against_ipopt(actor, oracle: Oracle, problems, params, row: int, n_rows: int):
+    """Solve ``problems`` (x0, yref, W, yref_N, W_N; float64) with the soft constraints'
+    ``params`` by the actor's OCP at its solver settings and by IPOPT; returns (problems
+    where soft row ``row`` of ``n_rows`` a stage binds in IPOPT's solution, the largest
+    |u0 - u0_IPOPT| over our converged solves, how many converged)."""
+    import jax
+    import jax.numpy as jnp
+
+    from marlmpc.mpc import LSCost, solve
+
+    with jax.enable_x64(True):
+        run = jax.jit(
+            lambda x, c, p: solve(actor.ocp, x, c, settings=actor.settings, constraint_params=p)
+        )
+        sol = run(jnp.asarray(problems[0]), LSCost(*map(jnp.asarray, problems[1:])), params)
+        sol = jax.tree.map(np.asarray, sol)
+    binding, worst, compared = 0, 0.0, 0
+    for i in range(len(params)):
+        u_ref, ok, g, _ = oracle.solve(Oracle.pack(*[a[i] for a in problems], params[i]))
+        assert ok
+        binding += int(oracle.last_slacks.max() > 1e-6 or np.any(np.abs(g[row::n_rows]) < 1e-6))
+        if sol.converged[i]:
+            compared += 1
+            worst = max(worst, np.abs(sol.u[i, 0] - u_ref[0]).max())
+    return binding, worst, compared

@@ -3,15 +3,12 @@ the MPC layer against IPOPT on the same soft NLP (one slack a stage), at the act
 settings (Gauss-Newton curvature)."""
 
 import casadi as cs
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
-from mpc_oracle import Oracle, quadrotor_f, random_problems
+from mpc_oracle import Oracle, quadrotor_f, random_problems, soft_solves_against_ipopt
 
 from marlmpc.envs import make
 from marlmpc.envs.pursuit_evasion.constraints import evader_barriers
-from marlmpc.mpc import LSCost, solve
 from marlmpc.policies.mpc_actor import make_mpc_actor
 from marlmpc.policies.mpc_constraints import Separation
 
@@ -81,20 +78,7 @@ def _approach_problems(count: int, seed: int):
 def test_the_evader_constraints_match_ipopt_on_the_same_soft_problem(evader):
     actor, oracle = evader
     problems, mate = _approach_problems(12, seed=4)
-    with jax.enable_x64(True):
-        run = jax.jit(
-            lambda x, c, p: solve(actor.ocp, x, c, settings=actor.settings, constraint_params=p)
-        )
-        sol = run(jnp.asarray(problems[0]), LSCost(*map(jnp.asarray, problems[1:])), mate)
-        sol = jax.tree.map(np.asarray, sol)
-    binding, worst, compared = 0, 0.0, 0
-    for i in range(len(mate)):
-        u_ref, ok, g, _ = oracle.solve(Oracle.pack(*[a[i] for a in problems], mate[i]))
-        assert ok
-        binding += int(oracle.last_slacks.max() > 1e-6 or np.any(np.abs(g[0::7]) < 1e-6))
-        if sol.converged[i]:
-            compared += 1
-            worst = max(worst, np.abs(sol.u[i, 0] - u_ref[0]).max())
+    binding, worst, compared = soft_solves_against_ipopt(actor, oracle, problems, mate, 0, 7)
     assert binding >= 6, f"the separation binds in only {binding} of 12 problems"
     assert compared >= 6, f"only {compared} of 12 solves converged"
     assert worst <= 1e-4, f"u0 error {worst:.3g}"

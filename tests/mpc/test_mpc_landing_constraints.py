@@ -3,16 +3,13 @@ tilt and funnel rows) in the MPC layer against IPOPT on the same soft NLP (one s
 stage), at the actor's solver settings, where the funnel binds."""
 
 import casadi as cs
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
-from mpc_oracle import Oracle, quadrotor_f, random_problems
+from mpc_oracle import Oracle, quadrotor_f, random_problems, soft_solves_against_ipopt
 
 from marlmpc.envs import make
 from marlmpc.envs.landing import constraints as landing
 from marlmpc.envs.landing.config import LEVELS
-from marlmpc.mpc import LSCost, solve
 from marlmpc.policies.mpc_actor import make_mpc_actor
 
 ROWS = 6  # per stage: sink, 4 tilt, funnel
@@ -86,21 +83,7 @@ def _off_centre_problems(count: int, seed: int, zc: float):
 def test_the_landing_constraints_match_ipopt_where_the_funnel_binds(drone):
     actor, oracle, cfg = drone
     problems, pad = _off_centre_problems(12, seed=2, zc=cfg.contact_height)
-    with jax.enable_x64(True):
-        run = jax.jit(
-            lambda x, c, p: solve(actor.ocp, x, c, settings=actor.settings, constraint_params=p)
-        )
-        sol = run(jnp.asarray(problems[0]), LSCost(*map(jnp.asarray, problems[1:])), pad)
-        sol = jax.tree.map(np.asarray, sol)
-    binding, worst, compared = 0, 0.0, 0
-    for i in range(len(pad)):
-        u_ref, ok, g, _ = oracle.solve(Oracle.pack(*[a[i] for a in problems], pad[i]))
-        assert ok
-        funnel = g[FUNNEL::ROWS]
-        binding += int(oracle.last_slacks.max() > 1e-6 or np.any(np.abs(funnel) < 1e-6))
-        if sol.converged[i]:
-            compared += 1
-            worst = max(worst, np.abs(sol.u[i, 0] - u_ref[0]).max())
+    binding, worst, compared = soft_solves_against_ipopt(actor, oracle, problems, pad, FUNNEL, ROWS)
     assert binding >= 6, f"the funnel binds in only {binding} of 12 problems"
     assert compared >= 6, f"only {compared} of 12 solves converged"
     assert worst <= 1e-4, f"u0 error {worst:.3g}"

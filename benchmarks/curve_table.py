@@ -4,11 +4,13 @@ block of world-steps.
 
     python benchmarks/curve_table.py runs/pe_mpc runs/pe_mlp256_s0 [--block 655360]
     python benchmarks/curve_table.py RUN ... --markdown   # one table: levels x runs
+    python benchmarks/curve_table.py RUN ... --profile    # per run and level: blocks, traces
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 from pathlib import Path
 
 from marlmpc.mappo.run import read_metrics
@@ -35,6 +37,60 @@ def block_rates(rows: list[dict], block: int) -> list[tuple[int, float, int]]:
     return out
 
 
+PROFILE_TRACES = ("entropy", "approx_kl", "clip_fraction", "grad_norm", "episode_length")
+
+
+def level_profile(rows: list[dict]) -> dict[int, dict]:
+    """{level: {world_steps, blocks, trace means}} of one run.
+
+    world_steps: world-steps trained at the level; blocks: the win rates of the curriculum
+    blocks completed there (a block that advances the run is logged on the iteration that
+    already reports the next level, so it is counted for the level before); each trace in
+    ``PROFILE_TRACES``: its mean over the level's iterations.
+    """
+    out: dict[int, dict] = {}
+    prev_level, prev_rate, prev_steps = None, -1.0, 0
+    for r in rows:
+        level = int(r["level"])
+        steps = int(r["world_steps"])
+        stats = out.setdefault(level, {"world_steps": 0, "blocks": [], "n": 0})
+        stats["world_steps"] += steps - prev_steps
+        stats["n"] += 1
+        for key in PROFILE_TRACES:
+            stats[key] = stats.get(key, 0.0) + float(r[key])
+        rate = float(r["last_block_success_rate"])
+        if rate != prev_rate and rate >= 0.0:
+            owner = level if prev_level is None else prev_level
+            out.setdefault(owner, {"world_steps": 0, "blocks": [], "n": 0})["blocks"].append(rate)
+        prev_level, prev_rate, prev_steps = level, rate, steps
+    for stats in out.values():
+        for key in PROFILE_TRACES:
+            stats[key] = stats.get(key, 0.0) / max(stats["n"], 1)
+    return out
+
+
+def markdown_profile(runs: list[Path]) -> str:
+    """Rows: run x level; the world-steps spent there, its blocks' win rates (count, median,
+    best) and the trace means of ``level_profile``."""
+    head = (
+        "| run | level | world-steps there | blocks | median block | best block | "
+        + " | ".join(PROFILE_TRACES)
+        + " |"
+    )
+    lines = [head, "|---" * (6 + len(PROFILE_TRACES)) + "|"]
+    for run in runs:
+        for level, s in sorted(level_profile(read_metrics(run)).items()):
+            blocks = sorted(s["blocks"])
+            median = f"{statistics.median(blocks):.3f}" if blocks else "–"
+            best = f"{blocks[-1]:.3f}" if blocks else "–"
+            traces = " | ".join(f"{s[k]:.3g}" for k in PROFILE_TRACES)
+            lines.append(
+                f"| `{run.name}` | {level} | {s['world_steps'] / 1e6:.2f}M | {len(blocks)} |"
+                f" {median} | {best} | {traces} |"
+            )
+    return "\n".join(lines)
+
+
 def markdown_levels(runs: list[Path]) -> str:
     """Rows: runs (world-steps trained, last level); columns: the world-step at which each
     level from 2 on was first run, in millions ('–' if not reached)."""
@@ -55,7 +111,11 @@ def main() -> None:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--block", type=int, default=655_360)
     parser.add_argument("--markdown", action="store_true", help="levels as one Markdown table")
+    parser.add_argument("--profile", action="store_true", help="per level: blocks and traces")
     args = parser.parse_args()
+    if args.profile:
+        print(markdown_profile(args.runs))
+        return
     if args.markdown:
         print(markdown_levels(args.runs))
         return

@@ -14,6 +14,8 @@ paper preset ``pursuit_evasion_mpc`` from scratch (128 worlds x 256 steps).
 
     python benchmarks/linearized_equivalence.py landing linearized 0 --iterations 80
     python benchmarks/linearized_equivalence.py --summary runs/equiv [--plot curves.png]
+    python benchmarks/linearized_equivalence.py pursuit_evasion linearized 0 --iterations 40 \
+        --entropy-reduction sum   # the bonus of the CSVs in docs/results/training_cost
     python benchmarks/linearized_equivalence.py pursuit_evasion resolve 0 --iterations 40 \
         --import-run experiments/pe_mpc   # a run trained earlier with the same preset
 """
@@ -44,7 +46,7 @@ COLUMNS = [
 ]
 
 
-def config_for(task: str, mode: str, seed: int):
+def config_for(task: str, mode: str, seed: int, entropy_reduction: str | None = None):
     from marlmpc.cli.training import QUICKSTART, QUICKSTART_PRESET
     from marlmpc.mappo.presets import load_preset
 
@@ -56,16 +58,20 @@ def config_for(task: str, mode: str, seed: int):
     else:
         raise SystemExit(f"unknown task {task!r}: choose landing or pursuit_evasion")
     ppo = {**overrides.get("ppo", {}), "mpc_update": mode}
+    if entropy_reduction is not None:
+        ppo["entropy_reduction"] = entropy_reduction
     return load_preset(preset, {**overrides, "seed": seed, "ppo": ppo})
 
 
-def train(task: str, mode: str, seed: int, iterations: int, out: Path) -> Path:
+def train(
+    task: str, mode: str, seed: int, iterations: int, out: Path, entropy_reduction: str | None
+) -> Path:
     import jax
 
     from marlmpc.mappo.run import make_env
     from marlmpc.mappo.trainer import MAPPO
 
-    config = config_for(task, mode, seed)
+    config = config_for(task, mode, seed, entropy_reduction)
     algo = MAPPO(make_env(config), config)
     state = algo.init()
     out.mkdir(parents=True, exist_ok=True)
@@ -202,6 +208,12 @@ def main() -> None:
     ap.add_argument("seed", nargs="?", type=int)
     ap.add_argument("--iterations", type=int, default=80)
     ap.add_argument("--out", type=Path, default=Path("runs/equiv"))
+    ap.add_argument(
+        "--entropy-reduction",
+        choices=["mean", "sum"],
+        default=None,
+        help="ppo.entropy_reduction (default: the preset's; 'sum': as the committed CSVs)",
+    )
     ap.add_argument("--summary", type=Path, default=None, help="print the table of a folder")
     ap.add_argument("--window", type=int, default=10, help="iterations per summary row")
     ap.add_argument("--plot", type=Path, default=None, help="with --summary: write this PNG")
@@ -219,7 +231,7 @@ def main() -> None:
         return
     if a.task is None or a.mode is None or a.seed is None:
         ap.error("give TASK MODE SEED, or --summary FOLDER")
-    print(train(a.task, a.mode, a.seed, a.iterations, a.out))
+    print(train(a.task, a.mode, a.seed, a.iterations, a.out, a.entropy_reduction))
 
 
 if __name__ == "__main__":

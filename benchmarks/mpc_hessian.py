@@ -6,7 +6,9 @@ alone (``condense.lagrangian_hessian`` vmapped over the batch), and the forward 
 the ``nu`` adjoints of the first control's sensitivity to the cost (what a linearized
 MPC actor computes at every rollout step, ``MPCActor.act_with_sensitivity``), warm-started
 from the solution; their compile times; and the largest difference between the modes'
-Hessians and sensitivities. ``python benchmarks/mpc_hessian.py [--batch 256 --repeats 30]``.
+Hessians and sensitivities and those of the first mode.
+``python benchmarks/mpc_hessian.py [--batch 256 --repeats 30] [--models quadrotor]
+[--modes reverse mixed]``.
 """
 
 from __future__ import annotations
@@ -55,12 +57,12 @@ def _programs(ocp, x0, cost, warm):
     return (hess, (v, params, scale, z)), (jax.jit(sensitivity), (x0, cost, warm))
 
 
-def compare(kind: str, batch: int, repeats: int) -> dict:
+def compare(kind: str, batch: int, repeats: int, modes: tuple[str, ...] = HESSIAN_MODES) -> dict:
     base, x0, cost = bench_mpc._problems(kind, batch, jnp.float32)
     warm = solve(base, x0, cost).u
     out: dict = {"model": kind, "batch": batch}
     programs, values = {}, {}
-    for mode in HESSIAN_MODES:
+    for mode in modes:
         ocp = dataclasses.replace(base, hessian=mode)
         hess, sens = _programs(ocp, x0, cost, warm)
         for name, (fn, args) in (("hessian", hess), ("forward_sensitivity", sens)):
@@ -69,20 +71,20 @@ def compare(kind: str, batch: int, repeats: int) -> dict:
             out[f"{name}_{mode}_compile_s"] = time.perf_counter() - start
             programs[mode, name] = (fn, args)
     for name in ("hessian", "forward_sensitivity"):
-        times = {mode: [] for mode in HESSIAN_MODES}
-        for _ in range(repeats):  # interleaved, so that a change of machine load hits both
-            for mode in HESSIAN_MODES:
+        times = {mode: [] for mode in modes}
+        for _ in range(repeats):  # interleaved, so that a change of machine load hits all
+            for mode in modes:
                 fn, args = programs[mode, name]
                 start = time.perf_counter()
                 jax.block_until_ready(fn(*args))
                 times[mode].append(time.perf_counter() - start)
-        for mode in HESSIAN_MODES:
-            out[f"{name}_{mode}_ms"] = 1e3 * float(np.median(times[mode]))
-        a = jax.tree.leaves(values["forward", name])
-        b = jax.tree.leaves(values["reverse", name])
+        a = jax.tree.leaves(values[modes[0], name])
         scale = max(float(jnp.max(jnp.abs(x))) for x in a)
-        diff = max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(a, b, strict=True))
-        out[f"{name}_max_rel_diff"] = diff / scale
+        for mode in modes:
+            out[f"{name}_{mode}_ms"] = 1e3 * float(np.median(times[mode]))
+            b = jax.tree.leaves(values[mode, name])
+            diff = max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(a, b, strict=True))
+            out[f"{name}_{mode}_max_rel_diff"] = diff / scale
     return out
 
 
@@ -91,19 +93,22 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=30)
     parser.add_argument("--models", nargs="+", default=["quadrotor", "rover"])
+    parser.add_argument("--modes", nargs="+", default=list(HESSIAN_MODES), choices=HESSIAN_MODES)
     args = parser.parse_args()
     print(f"batch {args.batch}, float32, medians of {args.repeats} interleaved calls")
+    first = args.modes[0]
     for kind in args.models:
-        r = compare(kind, args.batch, args.repeats)
+        r = compare(kind, args.batch, args.repeats, tuple(args.modes))
         for name in ("hessian", "forward_sensitivity"):
-            f, rv = r[f"{name}_forward_ms"], r[f"{name}_reverse_ms"]
-            print(
-                f"{kind:>9} {name:>19}: forward {f:8.2f} ms, reverse {rv:8.2f} ms"
-                f" (forward / reverse {f / rv:.2f}x); compile"
-                f" {r[f'{name}_forward_compile_s']:.1f} / {r[f'{name}_reverse_compile_s']:.1f} s;"
-                f" max rel diff {r[f'{name}_max_rel_diff']:.1e}",
-                flush=True,
-            )
+            for mode in args.modes:
+                ms = r[f"{name}_{mode}_ms"]
+                print(
+                    f"{kind:>9} {name:>19} {mode:>8}: {ms:8.2f} ms"
+                    f" ({first} / {mode} {r[f'{name}_{first}_ms'] / ms:.2f}x);"
+                    f" compile {r[f'{name}_{mode}_compile_s']:.1f} s;"
+                    f" max rel diff to {first} {r[f'{name}_{mode}_max_rel_diff']:.1e}",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

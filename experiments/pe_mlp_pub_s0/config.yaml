@@ -8,8 +8,8 @@ curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
 max_minutes: 170.0
-stop_level: 10
-stop_world_steps: null
+stop_level: null
+stop_world_steps: 100000000
 init_from: null
 seed: 0
 checkpoint_every: 10

@@ -150,6 +150,20 @@ class Oracle:
         return float(max(0.0, np.max(np.concatenate(parts))))
 
 
+def safe_quadrotor_actor(task: str, agent: str, n_worlds: int, level: int):
+    """(env, the agent's ``safe`` constraint set, its quadrotor MPC actor with that set) of a
+    registered task at a level."""
+    from marlmpc.envs import make
+    from marlmpc.policies.mpc_actor import make_mpc_actor
+
+    env = make(task, n_worlds=n_worlds, level=level)
+    spec = env.specs[agent]
+    cons = spec.mpc_constraints["safe"]
+    actor = make_mpc_actor(spec.obs_dim, "quadrotor", spec.action_low, spec.action_high,
+                           constraints=cons)  # fmt: skip
+    return env, cons, actor
+
+
 def random_problems(kind: str, rng: np.random.Generator, count: int, horizon: int = 2):
     """Random problems (x0, yref, W, yref_N, W_N) as float64 arrays with a batch axis `count`.
 

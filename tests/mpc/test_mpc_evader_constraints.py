@@ -5,22 +5,22 @@ settings (Gauss-Newton curvature)."""
 import casadi as cs
 import numpy as np
 import pytest
-from mpc_oracle import Oracle, quadrotor_f, random_problems, soft_solves_against_ipopt
+from mpc_oracle import (
+    Oracle,
+    quadrotor_f,
+    random_problems,
+    safe_quadrotor_actor,
+    soft_solves_against_ipopt,
+)
 
-from marlmpc.envs import make
 from marlmpc.envs.pursuit_evasion.constraints import evader_barriers
-from marlmpc.policies.mpc_actor import make_mpc_actor
 from marlmpc.policies.mpc_constraints import Separation
 
 
 @pytest.fixture(scope="module")
 def evader():
     """(the constrained evader actor, IPOPT on its soft NLP with the CasADi mirror rows)."""
-    env = make("pursuit_evasion", n_worlds=4, level=10)
-    spec = env.specs["evader_0"]
-    cons = spec.mpc_constraints["safe"]
-    actor = make_mpc_actor(spec.obs_dim, "quadrotor", spec.action_low, spec.action_high,
-                           constraints=cons)  # fmt: skip
+    env, cons, actor = safe_quadrotor_actor("pursuit_evasion", "evader_0", n_worlds=4, level=10)
     sep, fence = evader_barriers(env.cfg, env.levels)
     oracle = Oracle(actor.ocp, quadrotor_f(), soft_cs=_evader_rows_cs(cons, sep, fence))
     return actor, oracle

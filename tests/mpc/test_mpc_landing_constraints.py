@@ -5,12 +5,16 @@ stage), at the actor's solver settings, where the funnel binds."""
 import casadi as cs
 import numpy as np
 import pytest
-from mpc_oracle import Oracle, quadrotor_f, random_problems, soft_solves_against_ipopt
+from mpc_oracle import (
+    Oracle,
+    quadrotor_f,
+    random_problems,
+    safe_quadrotor_actor,
+    soft_solves_against_ipopt,
+)
 
-from marlmpc.envs import make
 from marlmpc.envs.landing import constraints as landing
 from marlmpc.envs.landing.config import LEVELS
-from marlmpc.policies.mpc_actor import make_mpc_actor
 
 ROWS = 6  # per stage: sink, 4 tilt, funnel
 FUNNEL = 5
@@ -19,11 +23,7 @@ FUNNEL = 5
 @pytest.fixture(scope="module")
 def drone():
     """(the constrained landing drone's actor, IPOPT on its soft NLP with CasADi rows)."""
-    env = make("landing", n_worlds=2, level=6)
-    spec = env.specs["drone"]
-    cons = spec.mpc_constraints["safe"]
-    actor = make_mpc_actor(spec.obs_dim, "quadrotor", spec.action_low, spec.action_high,
-                           constraints=cons)  # fmt: skip
+    env, cons, actor = safe_quadrotor_actor("landing", "drone", n_worlds=2, level=6)
     assert actor.ocp.n_soft == ROWS
     oracle = Oracle(actor.ocp, quadrotor_f(), soft_cs=_rows_cs(env.cfg, cons))
     return actor, oracle, env.cfg

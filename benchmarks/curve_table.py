@@ -10,6 +10,7 @@ block of world-steps.
 from __future__ import annotations
 
 import argparse
+import collections
 import statistics
 from pathlib import Path
 
@@ -48,25 +49,26 @@ def level_profile(rows: list[dict]) -> dict[int, dict]:
     already reports the next level, so it is counted for the level before); each trace in
     ``PROFILE_TRACES``: its mean over the level's iterations.
     """
-    out: dict[int, dict] = {}
+    out: collections.defaultdict[int, dict] = collections.defaultdict(
+        lambda: {"world_steps": 0, "blocks": [], "n": 0, **dict.fromkeys(PROFILE_TRACES, 0.0)}
+    )
     prev_level, prev_rate, prev_steps = None, -1.0, 0
     for r in rows:
         level = int(r["level"])
         steps = int(r["world_steps"])
-        stats = out.setdefault(level, {"world_steps": 0, "blocks": [], "n": 0})
+        stats = out[level]
         stats["world_steps"] += steps - prev_steps
         stats["n"] += 1
         for key in PROFILE_TRACES:
-            stats[key] = stats.get(key, 0.0) + float(r[key])
+            stats[key] += float(r[key])
         rate = float(r["last_block_success_rate"])
         if rate != prev_rate and rate >= 0.0:
-            owner = level if prev_level is None else prev_level
-            out.setdefault(owner, {"world_steps": 0, "blocks": [], "n": 0})["blocks"].append(rate)
+            out[level if prev_level is None else prev_level]["blocks"].append(rate)
         prev_level, prev_rate, prev_steps = level, rate, steps
     for stats in out.values():
         for key in PROFILE_TRACES:
-            stats[key] = stats.get(key, 0.0) / max(stats["n"], 1)
-    return out
+            stats[key] /= max(stats["n"], 1)
+    return dict(out)
 
 
 def markdown_profile(runs: list[Path]) -> str:

@@ -2,8 +2,12 @@
 # level-6 policy in a perturbed world drawn per episode, wider than the transfer trials'
 # (TransferConfig(), marlmpc.envs.landing.transfer): latency 0-2 control steps, 1.5x its
 # mass, thrust, wheel-speed and motion-capture errors, the drone's state estimator in front
-# of both actors; the drone's MPC compensates one step of latency (actor.mpc_delay_steps).
-# The critic sees the exact state. docs/results/landing.md, "Robust landing".
+# of both actors; the drone's MPC compensates one step of latency (actor.mpc_delay_steps)
+# and plans with an online estimate of its thrust gain (actor.mpc_thrust_adaptation_s, a 2 s
+# time constant, marlmpc.policies.mpc_adaptation). The critic sees the exact state.
+# The shipped policy trained in two stages: this preset without the thrust estimate
+# (--actor.mpc-thrust-adaptation-s 0) for 11.01M world-steps, then with it for 10M from that
+# (--init-from, --total-world-steps 10000000). docs/results/landing.md, "Robust landing".
 env: landing
 env_kwargs:
   transfer:
@@ -24,6 +28,7 @@ total_world_steps: 30000000
 actor:
   kind: mpc
   mpc_delay_steps: 1
+  mpc_thrust_adaptation_s: 2.0
 ppo:
   mpc_update: linearized
   lr: 1.0e-4

@@ -1,13 +1,15 @@
 # Constraint-aware robust MA-AC-MPC landing (not a paper preset): the robust landing preset
 # (landing_mpc_robust: the perturbed training world, the state estimator, one step of delay
-# compensation) plus the drone's soft state constraints (actor.mpc_constraints: safe,
-# marlmpc.envs.landing.constraints): a sink-rate and a tilt envelope that tighten with the
-# height above the pad down to the landing criteria; and the drone's thrust-gain estimate
-# (actor.mpc_thrust_adaptation_s: 2 s time constant, marlmpc.policies.mpc_adaptation), so
-# that the envelope bounds the predictions of the drone that flies. The rover's MPC carries
-# neither. Fine-tunes at level 6 from the shipped robust policy (the fine-tune measured had
-# the constraints only; the shipped policy is the robust one's parameters with both on).
-# docs/results/constraints.md.
+# compensation, the drone's thrust-gain estimate, actor.mpc_thrust_adaptation_s: 2 s time
+# constant, marlmpc.policies.mpc_adaptation) plus the drone's soft state constraints
+# (actor.mpc_constraints: safe, marlmpc.envs.landing.constraints): a sink-rate and a tilt
+# envelope that tighten with the height above the pad down to the landing criteria, held on
+# the predictions of a model with the drone's estimated thrust gain. The rover's MPC
+# carries neither. Fine-tunes at level 6 from the shipped robust policy. The shipped
+# pretrained/landing_mpc_safe is not such a fine-tune: it is the parameters of the robust
+# landing's first stage (run land_mpc_robust, trained without the thrust-gain estimate)
+# with both switched on; the one fine-tune measured (from those parameters, constraints
+# only) landed less often. docs/results/constraints.md.
 env: landing
 env_kwargs:
   transfer:

@@ -19,7 +19,7 @@ from marlmpc.resources import pretrained_dir
 
 QUOTED_TRANSFER = {
     "landing_mlp_robust": 0.545,
-    "landing_mpc_robust": 0.755,
+    "landing_mpc_robust": 0.975,
     "landing_mpc_safe": 0.98,
 }
 """Transfer-world landing rates quoted on docs/results/landing.md ("Robust landing") and
@@ -35,7 +35,7 @@ SHIPPED = {
     "pe_mlp_512x2": ("evader_win_rate", 10, 0.782),
     "landing_mpc": ("landing_rate", 6, 0.805),
     "landing_mlp_256x2": ("landing_rate", 6, 0.985),
-    "landing_mpc_robust": ("landing_rate", 6, 0.995),
+    "landing_mpc_robust": ("landing_rate", 6, 0.99),
     "landing_mlp_robust": ("landing_rate", 6, 0.72),
     "landing_mpc_safe": ("landing_rate", 6, 0.995),
 }
@@ -56,10 +56,11 @@ with state constraints (issue 31's target; quoted: 0 of 1,000, docs/results/cons
 
 
 TRANSFER_ONLY = {"landing_mpc_safe"}
-"""Held to its transfer-world rate only: the robust policy's parameters with the drone's
-state constraints and thrust adaptation on (their nominal rate, 199 of 200, is on
-docs/results/constraints.md). The transfer world is where both act; a second evaluation
-of the constrained solver would add about 3 minutes to CI."""
+"""Held to its transfer-world rate only: the parameters of the robust landing's first stage
+(run ``land_mpc_robust``) with the drone's state constraints and thrust adaptation on
+(their nominal rate, 199 of 200, is on docs/results/constraints.md). The transfer world is
+where both act; a second evaluation of the constrained solver would add about 3 minutes
+to CI."""
 
 
 @pytest.mark.slow

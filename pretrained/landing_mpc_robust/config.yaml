@@ -1,5 +1,8 @@
-# resolved config of run 'land_mpc_robust'
-name: land_mpc_robust
+# resolved config of run 'land_mpc_robust_adapt': the second stage of the robust landing,
+# 10M world-steps with the thrust-gain estimate on, from the first stage's parameters (run
+# 'land_mpc_robust', 11.01M world-steps from pretrained/landing_mpc without the estimate,
+# shipped as pretrained/landing_mpc_robust before; docs/results/landing/robust_runs/)
+name: land_mpc_robust_adapt
 env: landing
 env_kwargs:
   transfer:
@@ -18,11 +21,11 @@ level: 6
 curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
-total_world_steps: 30000000
-max_minutes: 85.0
+total_world_steps: 10000000
+max_minutes: 110.0
 stop_level: null
 stop_world_steps: null
-init_from: pretrained/landing_mpc
+init_from: pretrained/landing_mpc_robust
 seed: 0
 checkpoint_every: 10
 ppo:
@@ -50,12 +53,17 @@ actor:
   - 256
   - 256
   mlp_mean: linear
+  mlp_action_history: 0
   log_std_init: null
   mpc_horizon: 2
   mpc_dt: 0.02
   drone_mass: 0.0406
   mpc_iterations: null
+  mpc_hessian: model
   mpc_delay_steps: 1
+  mpc_thrust_adaptation_s: 2.0
+  mpc_constraints: null
+  mpc_constraint_penalty: null
   mpc_cost: null
 critic:
   hidden:

@@ -49,11 +49,11 @@ world (``marlmpc.envs.landing.transfer``), with the drone's mass and thrust erro
 and estimated state, the true sink in the last 0.1 s before a hard touchdown ran up to
 0.08 m/s past the envelope while no solve's predicted states violated it (traces of the
 eight hard touchdowns of the 0.3 / 1.5 row below). Measured zero-shot on
-``pretrained/landing_mpc_robust`` (64 transfer trials, level 6, seed 1,
+the parameters of ``pretrained/landing_mpc_safe`` (64 transfer trials, level 6, seed 1,
 ``benchmarks/landing_envelope.py``; none of the solves violated the rows): v_0 = 0.8 of the
 limit with k_v = 1.5 landed 48 (14 too fast down), 0.3 with 1.5 landed 53 (8), 0.3 with
 0.75 56 (5), 0.2 with 1.0 55 (5), 0 with 1.0 58 (3); without the rows it landed 47 (15 too
-fast down). With 0.2 and 1.0 on the robust parameters (200 trials, seed 1): 199 of 200
+fast down). With 0.2 and 1.0 on those parameters (200 trials, seed 1): 199 of 200
 nominal, none too fast; 162 of 200 in the transfer world, 15 too fast (unconstrained 151,
 35). With the MPC's thrust adaptation as well, 198 and 194 of 200, none too fast: the rows
 bound the predictions of a model with the drone's estimated thrust gain; with the funnel

@@ -5,7 +5,10 @@ starts as in training) and prints, per policy group, how many iterations (each o
 linearization of the dynamics) a solve took: mean, median, 90th percentile, the batch's
 slowest problem per call (what one loop over the whole batch runs for), and the model
 evaluations per call with and without ``SolverSettings.tail`` (``marlmpc.mpc.
-interior_point.run``). Run: ``python benchmarks/mpc_iterations.py RUN [--steps 64]``.
+interior_point.run``). ``--warm shifted`` starts each solve from the previous solution
+shifted one stage ahead (its last control repeated) instead of the previous solution as
+it is, the actors' warm start. Run: ``python benchmarks/mpc_iterations.py RUN [--steps 64
+--warm previous|shifted]``.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import argparse
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 
@@ -22,6 +26,7 @@ def main() -> None:
     parser.add_argument("run", type=Path, help="a run directory with a checkpoint")
     parser.add_argument("--steps", type=int, default=64)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--warm", choices=["previous", "shifted"], default="previous")
     args = parser.parse_args()
 
     import marlmpc.policies.mpc_actor as mpc_actor
@@ -34,8 +39,10 @@ def main() -> None:
     tails: dict[int, int | None] = {}
     solve = mpc_actor.solve
 
-    def recording(ocp, *a, **k):
-        sol = solve(ocp, *a, **k)
+    def recording(ocp, x0, cost, init=None, **k):
+        if args.warm == "shifted":
+            init = jnp.concatenate([init[:, 1:], init[:, -1:]], axis=1)
+        sol = solve(ocp, x0, cost, init=init, **k)
         tails[id(ocp)] = k["settings"].tail
         jax.debug.callback(lambda it: calls.setdefault(id(ocp), []).append(np.asarray(it)),
                            sol.iterations)  # fmt: skip

@@ -221,7 +221,7 @@ def main() -> None:
         "--mpc-hessian",
         nargs="+",
         default=["model"],
-        choices=["model", "forward", "reverse"],
+        choices=["model", "forward", "reverse", "stages"],
         help="how the MPC actors differentiate the exact Hessian (actor.mpc_hessian)",
     )
     parser.add_argument(

@@ -94,12 +94,12 @@ class ActorConfig:
     """Mass of the quadrotor MPC model in kg (the nominal mass; never randomized)."""
     mpc_iterations: int | None = None
     """Interior-point iterations of the MPC solver (None: the solver's default)."""
-    mpc_hessian: Literal["model", "forward", "reverse"] = "model"
+    mpc_hessian: Literal["model", "forward", "reverse", "stages"] = "model"
     """MPC actors only: how the solver differentiates the exact Lagrangian Hessian of its
     sensitivities and constrained steps (``OCP.hessian``). The same matrix either way;
-    "model": each agent's model's own choice (the published quadrotor reverse over reverse,
-    the rover forward over forward: the faster for each, ``benchmarks/mpc_hessian.py``);
-    "forward" or "reverse" for every agent."""
+    "model": each agent's model's own choice (the published quadrotor by stages, the rover
+    forward over forward: the fastest for each, ``benchmarks/mpc_hessian.py``);
+    "forward", "reverse" or "stages" for every agent."""
     mpc_delay_steps: int = 0
     """MPC actors only: compensate a command latency of this many control steps by starting
     the MPC from the observed state propagated through the commands already sent

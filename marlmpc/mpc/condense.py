@@ -38,14 +38,18 @@ class Params:
     hp: jax.Array | None = None
 
 
+def _rk4(f, h: float, x: jax.Array) -> jax.Array:
+    """One RK4 step of x' = f(x, j) over h, j = 0..3 the stage: (nx,) -> (nx,)."""
+    k1 = f(x, 0)
+    k2 = f(x + 0.5 * h * k1, 1)
+    k3 = f(x + 0.5 * h * k2, 2)
+    k4 = f(x + h * k3, 3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 def rk4_step(ocp: OCP, x: jax.Array, u: jax.Array) -> jax.Array:
     """One RK4 step of ocp.dynamics over ocp.dt: (nx,), (nu,) -> (nx,)."""
-    f, h = ocp.dynamics, ocp.dt
-    k1 = f(x, u)
-    k2 = f(x + 0.5 * h * k1, u)
-    k3 = f(x + 0.5 * h * k2, u)
-    k4 = f(x + h * k3, u)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return _rk4(lambda xi, _: ocp.dynamics(xi, u), ocp.dt, x)
 
 
 def rollout(ocp: OCP, x0: jax.Array, u: jax.Array) -> jax.Array:
@@ -54,6 +58,26 @@ def rollout(ocp: OCP, x0: jax.Array, u: jax.Array) -> jax.Array:
     for k in range(ocp.horizon):
         xs.append(rk4_step(ocp, xs[-1], u[k]))
     return jnp.stack(xs)
+
+
+def staged_rollout(
+    ocp: OCP, x0: jax.Array, u: jax.Array, delta: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """``rollout`` with every evaluation of the dynamics exposed: (states (N+1, nx), the
+    state each of the 4 N evaluations of f reads (4 N, nx)), from x0 (nx,), u (N, nu) and
+    delta (4 N, nx) added to those evaluations' outputs (zero: the rollout itself)."""
+    xs, inputs = [x0], []
+
+    def stage(k):
+        def f(xi, j):
+            inputs.append(xi)
+            return ocp.dynamics(xi, u[k]) + delta[4 * k + j]
+
+        return f
+
+    for k in range(ocp.horizon):
+        xs.append(_rk4(stage(k), ocp.dt, xs[-1]))
+    return jnp.stack(xs), jnp.stack(inputs)
 
 
 def scaling(ocp: OCP, dtype) -> tuple[jax.Array, jax.Array]:
@@ -185,8 +209,9 @@ def lagrangian_hessian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.A
     """Exact Hessian (n, n) of ``lagrangian`` in v (n,), symmetrized.
 
     Differentiated as ``ocp.hessian`` says: forward over forward (for these small n it
-    compiles ~8x faster than jax.hessian's forward over reverse) or reverse over reverse
-    (faster where the model has many nonlinear terms, e.g. the quadrotor's rotation). The
+    compiles ~8x faster than jax.hessian's forward over reverse), reverse over reverse
+    (faster where the model has many nonlinear terms, e.g. the quadrotor's rotation) or by
+    stages (``_stagewise_hessian``: no second-order pass through the rollout). The
     slacks enter the Lagrangian linearly (the penalty rho t, the rows soft - t), so their
     rows and columns are zero: only the controls' block is differentiated, (N nu)^2
     directions instead of n^2.
@@ -196,12 +221,65 @@ def lagrangian_hessian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.A
     def of_controls(vu):
         return lagrangian(ocp, jnp.concatenate([vu, v[nc:]]), p, c, z)
 
-    outer = jax.jacfwd if ocp.hessian == "forward" else jax.jacrev
-    block = outer(outer(of_controls))(v[:nc])
+    if ocp.hessian == "stages":
+        block = _stagewise_hessian(ocp, v, p, c, z)
+    else:
+        outer = jax.jacfwd if ocp.hessian == "forward" else jax.jacrev
+        block = outer(outer(of_controls))(v[:nc])
     block = 0.5 * (block + block.T)
     if v.shape[0] == nc:
         return block
     return jnp.zeros((v.shape[0], v.shape[0]), v.dtype).at[:nc, :nc].set(block)
+
+
+def _stagewise_hessian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.Array) -> jax.Array:
+    """The controls' block (N nu, N nu) of ``lagrangian``'s Hessian by the second-order
+    chain rule through the rollout's evaluations of the dynamics.
+
+    The Lagrangian is l(xs, u), the cost and constraints of the states and controls, of a
+    rollout whose only nonlinear steps are the 4 N evaluations f(x_j, u_j) (an RK4 step
+    adds and scales them). So its Hessian in the controls is exactly
+    ``S^T hess(l) S + sum_j S_j^T hess(lam_j^T f)(x_j, u_j) S_j``, with S and S_j the
+    first-order tangents of (xs, u) and of (x_j, u_j) in the controls (one forward pass of
+    N nu directions), lam_j the gradient of the Lagrangian in f's output at evaluation j
+    (one reverse pass), and each curvature taken along those N nu directions only: no
+    second-order pass through the rollout.
+    """
+    nc, nx, N = ocp.n_controls, ocp.nx, ocp.horizon
+    tail, t = v[nc:], slacks(ocp, v)
+    delta = jnp.zeros((4 * N, nx), v.dtype)
+
+    def staged(vu, d):
+        u = controls(ocp, jnp.concatenate([vu, tail]))
+        xs, inputs = staged_rollout(ocp, p.x0, u, d)
+        return xs, u, inputs
+
+    def outer(xs, u):
+        return c * _cost(ocp, xs, u, t, p) + jnp.dot(z, general_constraints(ocp, xs, u, t, p.hp))
+
+    lam = jax.grad(lambda d: outer(*staged(v[:nc], d)[:2]))(delta)
+    (xs, u, inputs), lin = jax.linearize(lambda vu: staged(vu, delta), v[:nc])
+    dxs, du, dinputs = jax.vmap(lin, in_axes=1, out_axes=-1)(jnp.eye(nc, dtype=v.dtype))
+
+    def along(fn, *points_and_tangents):
+        """Hessian (d, d) of fn(point + tangent @ e) in e (d,) at 0, tangents (..., d)."""
+        pts, tans = points_and_tangents[::2], points_and_tangents[1::2]
+        at = lambda e: fn(*(x + dx @ e for x, dx in zip(pts, tans, strict=True)))  # noqa: E731
+        return jax.jacfwd(jax.grad(at))(jnp.zeros(tans[0].shape[-1:], v.dtype))
+
+    def curvature(lj, x, dx, uk, duk):
+        """Along the tangents: the curvature of lam_j^T f at one evaluation."""
+        return along(lambda a, b: jnp.dot(lj, ocp.dynamics(a, b)), x, dx, uk, duk)
+
+    hess = along(outer, xs, dxs, u, du)
+    for k in range(N):
+        # Stage k reads u_0..u_k only: its tangents in the later controls are zero.
+        d, evals = (k + 1) * ocp.nu, slice(4 * k, 4 * k + 4)
+        per_eval = jax.vmap(curvature, in_axes=(0, 0, 0, None, None))(
+            lam[evals], inputs[evals], dinputs[evals, :, :d], u[k], du[k, :, :d]
+        )
+        hess = hess.at[:d, :d].add(jnp.sum(per_eval, axis=0))
+    return hess
 
 
 def constraints(ocp: OCP, v: jax.Array, p: Params) -> jax.Array:

@@ -45,10 +45,11 @@ def quadrotor_ocp(
     bounds of ``marlmpc.dynamics.quadrotor.action_bounds``; with ``thrust_gain_state`` the
     13-state model whose last state scales the thrust (``so_rpy_adaptive_dynamics``).
 
-    Its exact Hessian is differentiated reverse over reverse (``OCP.hessian``): the
-    rotation's many nonlinear terms make that 3x faster than forward over forward for the
-    Hessian, 1.4x for a solve with its sensitivities (``benchmarks/mpc_hessian.py``); the
-    rover keeps forward over forward, faster for its few nonlinear terms."""
+    Its exact Hessian is taken by stages (``OCP.hessian``, ``condense.lagrangian_hessian``):
+    for the rotation's many nonlinear terms reverse over reverse is 3x faster than forward
+    over forward, and by stages 1.2x faster again (a solve with its sensitivities: 1.4x,
+    then 1.08x; ``benchmarks/mpc_hessian.py``); the rover keeps forward over forward,
+    the fastest for its few nonlinear terms."""
     low, high = quadrotor.action_bounds(mass)
     params = quadrotor.so_rpy_params(mass)
     if thrust_gain_state:
@@ -63,5 +64,5 @@ def quadrotor_ocp(
         horizon=horizon,
         u_lower=low,
         u_upper=high,
-        hessian="reverse",
+        hessian="stages",
     )

@@ -31,7 +31,7 @@ Dynamics = Callable[[jax.Array, jax.Array], jax.Array]
 
 _STAGE = jax.ShapeDtypeStruct((), jnp.int32)  # the stage index a soft constraint is given
 
-HESSIAN_MODES = ("forward", "reverse")
+HESSIAN_MODES = ("forward", "reverse", "stages")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -68,9 +68,11 @@ class OCP:
             within 30 iterations, to the same controls).
         hessian: how the exact Lagrangian Hessian (the backward pass, and the forward
             solve's curvature with nonlinear rows) is differentiated: ``"forward"``
-            (forward over forward) or ``"reverse"`` (reverse over reverse). The same
-            matrix either way, to rounding; which is faster depends on the model
-            (``benchmarks/mpc_hessian.py``).
+            (forward over forward), ``"reverse"`` (reverse over reverse) or ``"stages"``
+            (the second-order chain rule through the rollout's evaluations of the
+            dynamics: first-order passes and each evaluation's own curvature,
+            ``condense.lagrangian_hessian``). The same matrix every way, to rounding;
+            which is fastest depends on the model (``benchmarks/mpc_hessian.py``).
     """
 
     dynamics: Dynamics

@@ -370,8 +370,9 @@ def make_mpc_actor(
             (``MPCActor.adaptation``; the model must have a gain state,
             ``MPCModel.gain_ocp``); 0: none.
         hessian: how the MPC differentiates its exact Lagrangian Hessian (``OCP.hessian``:
-            "forward" or "reverse"; None: as the model's OCP says, for the published models
-            the faster way for each); the same Hessian either way, at different costs.
+            "forward", "reverse" or "stages"; None: as the model's OCP says, for the
+            published models the fastest way for each); the same Hessian every way, at
+            different costs.
 
     Raises:
         ValueError: an unknown cost name; action bounds that are not (nu,); dynamics that do

@@ -144,10 +144,35 @@ def test_bad_input_raises():
         OCP(ocp.dynamics, 6, 3, 0.02, 2, -np.ones(3), np.ones(3), hessian="newton")
 
 
-@pytest.mark.parametrize("make", [quadrotor_ocp])
-def test_forward_and_reverse_hessians_agree(make):
-    """OCP.hessian changes how the exact Lagrangian Hessian is differentiated, not its value."""
+def _disk_h(x, u):
+    """(1,) feasible where <= 0: outside a disk of radius 0.25 m at (0.3, 0)."""
+    return jnp.atleast_1d(0.0625 - (x[0] - 0.3) ** 2 - x[1] ** 2)
+
+
+def _barrier_soft(x, x_next, u, p, k):
+    """(1,) a parametrized barrier of the predicted positions, both ends of a stage."""
+    h = lambda s: jnp.sum((s[:2] - p[:2]) ** 2) - p[2] ** 2  # noqa: E731
+    return jnp.atleast_1d(0.5 * h(x) - h(x_next) + 0.1 * jnp.sum(u**2))
+
+
+def _rover_constrained():
+    return dataclasses.replace(
+        rover_ocp(), horizon=3, dt=0.1, h=_disk_h, soft=_barrier_soft, n_soft_params=3
+    )
+
+
+def _adaptive_quadrotor():
+    return quadrotor_ocp(thrust_gain_state=True)
+
+
+@pytest.mark.parametrize("make", [_adaptive_quadrotor, _rover_constrained])
+def test_hessian_modes_agree(make):
+    """OCP.hessian changes how the exact Lagrangian Hessian is differentiated, not its value:
+    forward over forward, reverse over reverse and by stages, for the quadrotor with its gain
+    state and for the rover with the curvature of an h row and of soft rows that read both
+    ends of a stage and the controls, weighted by multipliers."""
     from marlmpc.mpc import condense
+    from marlmpc.mpc.ocp import HESSIAN_MODES
 
     base = make()
     rng = np.random.default_rng(3)
@@ -159,15 +184,19 @@ def test_forward_and_reverse_hessians_agree(make):
             W=jnp.asarray(10.0 ** rng.uniform(-1, 1, (N, nx + nu))),
             yref_N=jnp.asarray(rng.normal(size=nx)),
             W_N=jnp.asarray(10.0 ** rng.uniform(-1, 1, nx)),
+            hp=jnp.asarray(rng.uniform(0.1, 0.3, 3)) if base.soft is not None else None,
         )
         v = jnp.asarray(rng.uniform(-0.8, 0.8, base.n_vars))
         z = jnp.asarray(rng.uniform(0.0, 1.0, condense.n_general(base)))
+        hessian = jax.jit(condense.lagrangian_hessian, static_argnums=0)
         hessians = [
-            condense.lagrangian_hessian(
-                dataclasses.replace(base, hessian=mode), v, params, jnp.asarray(0.7), z
-            )
-            for mode in ("forward", "reverse")
+            hessian(dataclasses.replace(base, hessian=mode), v, params, jnp.asarray(0.7), z)
+            for mode in HESSIAN_MODES
         ]
-    assert hessians[0].dtype == jnp.float64
-    assert float(jnp.max(jnp.abs(hessians[0]))) > 1e-3
-    np.testing.assert_allclose(hessians[0], hessians[1], rtol=1e-10, atol=1e-12)
+        # The curvature Gauss-Newton drops is far above the tolerance: the modes agree on it.
+        gn = condense.gauss_newton(base, v, params)[1] * 0.7
+        curvature = float(jnp.max(jnp.abs(hessians[0] - gn)))
+    assert len(HESSIAN_MODES) == 3 and hessians[0].dtype == jnp.float64
+    assert curvature > 1e-6
+    for other in hessians[1:]:
+        np.testing.assert_allclose(hessians[0], other, rtol=1e-10, atol=1e-11)

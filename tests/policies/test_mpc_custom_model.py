@@ -173,14 +173,14 @@ def test_learners_build_the_agents_own_model_and_check_override_groups():
     with pytest.raises(ValueError, match="sets both custom_mpc .* and mpc_cost"):
         make_actor(config, _spec(mpc_cost="rover"))
     # How the exact Hessian is differentiated reaches the agent's OCP, and only known ways:
-    # by default each model's own (a custom OCP's default, the published quadrotor reverse
-    # over reverse, the rover forward over forward), else the one named for every agent.
+    # by default each model's own (a custom OCP's default, the published quadrotor by
+    # stages, the rover forward over forward), else the one named for every agent.
     assert actor.ocp.hessian == "forward"
     reverse = dataclasses.replace(config, mpc_hessian="reverse")
     assert make_actor(reverse, _spec()).ocp.hessian == "reverse"
     quad = AgentSpec(6, 4, QUAD_LOW, QUAD_HIGH, "quadrotor", 12)
     published = ActorConfig(kind="mpc", hidden=(4,))
-    assert make_actor(published, quad).ocp.hessian == "reverse"
+    assert make_actor(published, quad).ocp.hessian == "stages"
     assert make_actor(published, rover).ocp.hessian == "forward"
     forward = dataclasses.replace(published, mpc_hessian="forward")
     assert make_actor(forward, quad).ocp.hessian == "forward"

@@ -1,5 +1,5 @@
-# resolved config of run 'pe_mpc_resolve_s1'
-name: pe_mpc_resolve_s1
+# resolved config of run 'pe_mlp_pub_s1'
+name: pe_mlp_pub_s1
 env: pursuit_evasion
 env_kwargs: {}
 level: 1
@@ -8,7 +8,7 @@ curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
 max_minutes: 170.0
-stop_level: 5
+stop_level: 10
 stop_world_steps: null
 init_from: null
 seed: 1
@@ -31,13 +31,13 @@ ppo:
   normalize_advantages: true
   normalize_values: true
   mpc_update: resolve
-  normalize_inputs: false
+  normalize_inputs: true
 actor:
-  kind: mpc
+  kind: mlp
   hidden:
-  - 256
-  - 256
-  mlp_mean: linear
+  - 512
+  - 512
+  mlp_mean: tanh
   mlp_action_history: 0
   log_std_init: null
   mpc_horizon: 2
@@ -52,5 +52,5 @@ actor:
   mpc_cost: null
 critic:
   hidden:
-  - 256
-  - 256
+  - 512
+  - 512

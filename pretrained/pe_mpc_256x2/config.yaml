@@ -1,5 +1,5 @@
-# resolved config of run 'pe_mpc'
-name: pe_mpc
+# resolved config of run 'pe_mpc_pub_s0'
+name: pe_mpc_pub_s0
 env: pursuit_evasion
 env_kwargs: {}
 level: 1
@@ -7,7 +7,9 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 120.0
+max_minutes: 170.0
+stop_level: null
+stop_world_steps: 100000000
 seed: 0
 checkpoint_every: 10
 ppo:
@@ -20,7 +22,7 @@ ppo:
   clip_eps: 0.2
   value_clip_eps: 0.2
   entropy_coef: 0.01
-  entropy_reduction: sum
+  entropy_reduction: mean
   value_coef: 1.0
   max_grad_norm: 0.5
   lr: 0.0003
@@ -34,6 +36,7 @@ actor:
   hidden:
   - 256
   - 256
+  mlp_mean: linear
   log_std_init: null
   mpc_horizon: 2
   mpc_dt: 0.02

@@ -150,16 +150,25 @@ def sweep_mass(
     print(f"{result['seconds']:.0f} s; wrote " + ", ".join(map(str, paths)))
 
 
-def plot(runs: tyro.conf.Positional[tuple[Path, ...]], out: Path | None = None) -> None:
+def plot(
+    runs: tyro.conf.Positional[tuple[Path, ...]],
+    out: Path | None = None,
+    level: int | None = None,
+    evals: tuple[Path, ...] = (),
+) -> None:
     """Training curves of runs on shared axes (paper Figures 3 and 7).
 
     Args:
         runs: run directories or shipped policies' names.
         out: output folder (default: the first run's eval/).
+        level: also draw level{L}.png: each run's curriculum-block win rates at this level
+            against the world-steps it trained there.
+        evals: ``marlmpc eval`` records (JSON) at that level, drawn on it as each run's
+            deterministic win rates (matched to runs by name).
     """
     from marlmpc.cli.tasks import run_plots
 
-    for path in _task(run_plots, list(runs), out):
+    for path in _task(run_plots, list(runs), out, level, tuple(evals)):
         print(f"wrote {path}")
 
 

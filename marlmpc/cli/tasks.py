@@ -147,12 +147,20 @@ def group_seeds(run_dirs: list[Path]) -> dict[str, list[Path]]:
     }
 
 
-def run_plots(run_dirs: list[Path], out_dir: Path | None = None) -> list[Path]:
+def run_plots(
+    run_dirs: list[Path],
+    out_dir: Path | None = None,
+    level: int | None = None,
+    evals: tuple[Path, ...] = (),
+) -> list[Path]:
     """Figure 3 (training_curves.png) and Figure 7 (success_rate.png) of the runs; runs
-    that differ only in their seed are one curve with the seeds' range as a band."""
+    that differ only in their seed are one curve with the seeds' range as a band. With
+    ``level``, also level{L}.png: each run's block win rates there and the deterministic
+    evaluations ``evals`` (``marlmpc eval`` records at that level) against the world-steps
+    it trained at the level."""
     run_dirs = [resolve_run(r) for r in run_dirs]
     from marlmpc.mappo.run import load_run_config, read_metrics
-    from marlmpc.viz.curves import success_levels_figure, training_curves_figure
+    from marlmpc.viz.curves import level_figure, success_levels_figure, training_curves_figure
     from marlmpc.viz.figures import save
 
     if not run_dirs:
@@ -170,12 +178,85 @@ def run_plots(run_dirs: list[Path], out_dir: Path | None = None) -> list[Path]:
             runs[name if label == name else f"{label} ({name})"] = rows[0]
         else:
             runs[label] = rows
-    label = success_label(envs.pop()) if len(envs) == 1 else "success rate"
+    if evals and level is None:
+        raise ValueError("--evals needs --level: the evaluations are drawn on the level figure")
+    env = envs.pop() if len(envs) == 1 else None
+    label = "success rate" if env is None else success_label(env)
+    if level is not None and env is None:
+        raise ValueError("--level draws runs of one env; these runs are of several")
+    at_level = None if level is None else _level_runs(run_dirs, level, evals, env)
     out_dir = Path(out_dir) if out_dir else eval_dir(run_dirs[0])
-    return [
+    paths = [
         save(training_curves_figure(runs, label), out_dir / "training_curves.png"),
         save(success_levels_figure(runs, label), out_dir / "success_rate.png"),
     ]
+    if at_level is not None:
+        paths.append(save(level_figure(at_level, level, label), out_dir / f"level{level}.png"))
+    return paths
+
+
+def _level_runs(
+    run_dirs: list[Path], level: int, evals: tuple[Path, ...], env: str
+) -> dict[str, tuple[list, list[tuple[float, float]]]]:
+    """{run name: (metrics rows, [(world-steps at the level, deterministic rate)])}.
+
+    An evaluation record belongs to the run whose config name (or directory name) its
+    ``run`` path's last part equals or starts with, followed by "_" (snapshots such as
+    ``runs/snap/NAME_13107200``); the longest such name wins.
+    """
+    from marlmpc.mappo.run import load_run_config, read_metrics
+    from marlmpc.viz.curves import steps_at_level
+
+    key = success_label(env).replace(" ", "_")
+    runs: dict[str, tuple[list, list[tuple[float, float]]]] = {}
+    names: dict[str, str] = {}
+    for run in run_dirs:
+        name = load_run_config(run).name
+        if name in runs:
+            raise ValueError(f"two runs are named {name!r}: the level figure labels runs by name")
+        runs[name] = (read_metrics(run), [])
+        names[name] = name
+        names.setdefault(Path(run).name, name)
+    for path in evals:
+        record = _eval_record(Path(path), level, key)
+        base = Path(record["run"]).name
+        matches = [n for n in names if base == n or base.startswith(n + "_")]
+        if not matches:
+            raise ValueError(
+                f"{path}: evaluation of run {record['run']!r}, which is none of the runs "
+                f"plotted ({', '.join(runs)})"
+            )
+        name = names[max(matches, key=len)]
+        rows, points = runs[name]
+        if record["world_steps"] > rows[-1]["world_steps"]:
+            raise ValueError(
+                f"{path}: its checkpoint ({record['world_steps']} world-steps) is past the "
+                f"end of run {name!r}'s metrics.csv"
+            )
+        points.append((steps_at_level(rows, level, record["world_steps"]), record["table"][key]))
+    return runs
+
+
+def _eval_record(path: Path, level: int, key: str) -> dict:
+    """A nominal ``marlmpc eval`` record at ``level`` with the rate ``key``; ValueError
+    naming the file and the problem otherwise."""
+    try:
+        record = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such evaluation record") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path} is not an evaluation record (invalid JSON: {exc})") from None
+    fields = {"run", "level", "world_steps", "table"}
+    if not isinstance(record, dict) or not fields <= set(record):
+        have = sorted(record) if isinstance(record, dict) else type(record).__name__
+        raise ValueError(f"{path} is not an evaluation record (needs {sorted(fields)}; has {have})")
+    if record["level"] != level:
+        raise ValueError(f"{path} evaluated level {record['level']}, not level {level}")
+    if record.get("randomize") or record.get("transfer"):
+        raise ValueError(f"{path} is a randomized or transfer evaluation; draw nominal ones")
+    if key not in record["table"]:
+        raise ValueError(f"{path} has no {key!r} in its table: an evaluation of another task?")
+    return record
 
 
 def run_trajectories(

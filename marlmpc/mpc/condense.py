@@ -257,9 +257,15 @@ def _stagewise_hessian(ocp: OCP, v: jax.Array, p: Params, c: jax.Array, z: jax.A
     def outer(xs, u):
         return c * _cost(ocp, xs, u, t, p) + jnp.dot(z, general_constraints(ocp, xs, u, t, p.hp))
 
-    lam = jax.grad(lambda d: outer(*staged(v[:nc], d)[:2]))(delta)
-    (xs, u, inputs), lin = jax.linearize(lambda vu: staged(vu, delta), v[:nc])
-    dxs, du, dinputs = jax.vmap(lin, in_axes=1, out_axes=-1)(jnp.eye(nc, dtype=v.dtype))
+    # One linearization of the rollout in (controls, delta) gives both: its tangents in the
+    # controls, and through its transpose lam, the Lagrangian's gradient in f's outputs.
+    (xs, u, inputs), lin = jax.linearize(staged, v[:nc], delta)
+    no_controls, no_delta = jnp.zeros_like(v[:nc]), jnp.zeros_like(delta)
+    gradient = jax.grad(outer, argnums=(0, 1))(xs, u)
+    (lam,) = jax.linear_transpose(lambda d: lin(no_controls, d)[:2], delta)(gradient)
+    dxs, du, dinputs = jax.vmap(lambda e: lin(e, no_delta), in_axes=1, out_axes=-1)(
+        jnp.eye(nc, dtype=v.dtype)
+    )
 
     def along(fn, *points_and_tangents):
         """Hessian (d, d) of fn(point + tangent @ e) in e (d,) at 0, tangents (..., d)."""

@@ -166,3 +166,64 @@ def training_curve_figure(rows: Rows, name: str) -> Figure:
         ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
     fig.suptitle(f"training curve: {name}")
     return fig
+
+
+def level_blocks(rows: Rows, level: int) -> tuple[np.ndarray, np.ndarray]:
+    """The curriculum blocks completed at ``level``: (world-steps trained at the level when
+    each block ended, the block's win rate), each (B,).
+
+    A block's rate is logged in ``last_block_success_rate`` on the iteration that ends it;
+    the block that advances a run past ``level`` is logged on the first iteration of the
+    next level, so it is counted for this one.
+    """
+    at = _cumulative_at_level(rows, level)
+    rates = column(rows, "last_block_success_rate")
+    levels = column(rows, "level")
+    ends, values = [], []
+    for i in range(1, len(rows)):
+        ended_here = levels[i - 1] == level and levels[i] in (level, level + 1)
+        if ended_here and rates[i] != rates[i - 1] and rates[i] >= 0.0:
+            ends.append(at[i])
+            values.append(rates[i])
+    return np.asarray(ends, float), np.asarray(values, float)
+
+
+def _cumulative_at_level(rows: Rows, level: int) -> np.ndarray:
+    """(T,) world-steps trained at ``level`` up to the end of each iteration."""
+    steps = column(rows, "world_steps")
+    trained = np.diff(steps, prepend=0.0) * (column(rows, "level") == level)
+    return np.cumsum(trained)
+
+
+def steps_at_level(rows: Rows, level: int, world_steps: float) -> float:
+    """World-steps a run trained at ``level`` up to ``world_steps`` (from its iterations'
+    rows; a checkpoint saved before the run's metrics reach the level gives 0)."""
+    done = column(rows, "world_steps") <= world_steps
+    at = _cumulative_at_level(rows, level)
+    return float(at[done][-1]) if done.any() else 0.0
+
+
+def level_figure(
+    runs: dict[str, tuple[Rows, list[tuple[float, float]]]],
+    level: int,
+    success_label: str = "success rate",
+) -> Figure:
+    """One level's progress per run against the world-steps trained there: each curriculum
+    block's win rate (training, sampled actions; a line) and the deterministic evaluations
+    of the run's checkpoints (markers). ``runs``: {label: (metrics rows, [(world-steps at
+    the level, rate), ...])}."""
+    fig = new_figure(7.0, 3.8)
+    ax = fig.subplots()
+    for i, (label, (rows, evals)) in enumerate(runs.items()):
+        color = f"C{i % 10}"
+        ends, rates = level_blocks(rows, level)
+        ax.plot(ends, rates, color=color, lw=1.4, label=f"{label}: blocks (training)")
+        if evals:
+            x, y = zip(*sorted(evals), strict=True)
+            ax.plot(x, y, color=color, ls="--", marker="o", label=f"{label}: deterministic")
+    ax.set_xlabel(f"world-steps trained at level {level}")
+    ax.set_ylabel(success_label)
+    ax.set_title(f"level {level}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

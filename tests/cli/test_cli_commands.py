@@ -50,17 +50,20 @@ def _metrics_rows(n=12):
     ]
 
 
+def _write_metrics(directory, rows):
+    with (directory / "metrics.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     config = _config("tiny")
     directory = run.prepare_run_dir(config, tmp_path_factory.mktemp("runs"))
     state = MAPPO(run.make_env(config), config).init()
     checkpoint.save(directory, state, {"iteration": 2, "world_steps": 64, "level": 1})
-    rows = _metrics_rows()
-    with (directory / "metrics.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    _write_metrics(directory, _metrics_rows())
     return directory
 
 
@@ -128,6 +131,51 @@ def test_plot_command_draws_figure_3_and_7(run_dir):
     fig7 = success_levels_figure({"a": rows})
     # raw + smoothed line and one dashed line per level advance
     assert len(fig7.axes) == 1 and len(fig7.axes[0].get_lines()) == 2 + 2
+
+
+def test_plot_level_draws_a_levels_blocks_and_the_runs_evaluations(tmp_path):
+    from marlmpc.viz.curves import level_blocks, level_figure, steps_at_level
+
+    # Levels 1, 2, 3 for 4 iterations of 32 world-steps each; a block's rate is logged on
+    # the iteration that ends it, the advancing block's on the next level's first one.
+    rates = [-1.0, -1.0, 0.5, 0.5, 0.72, 0.72, 0.6, 0.6, 0.8, 0.8, 0.8, 0.9]
+    rows = [dict(r, last_block_success_rate=x) for r, x in zip(_metrics_rows(), rates, strict=True)]
+    ends, values = level_blocks(rows, 2)
+    np.testing.assert_array_equal(ends, [96, 128])  # world-steps trained at level 2
+    np.testing.assert_allclose(values, [0.6, 0.8])
+    assert steps_at_level(rows, 2, 160) == 32 and steps_at_level(rows, 2, 10) == 0
+    fig = level_figure({"a": (rows, [(32.0, 0.9), (0.0, 0.7)])}, 2)
+    assert len(fig.axes[0].get_lines()) == 2  # blocks, deterministic evaluations
+    np.testing.assert_array_equal(fig.axes[0].get_lines()[1].get_xdata(), [0.0, 32.0])
+
+    directory = run.prepare_run_dir(_config("lvl"), tmp_path / "runs")
+    _write_metrics(directory, rows)
+
+    def record(name, **fields):
+        path = tmp_path / name
+        base = {"run": "runs/snap/lvl_160", "level": 2, "world_steps": 160}
+        path.write_text(json.dumps({**base, "table": {"landing_rate": 0.9}, **fields}))
+        return str(path)
+
+    out = tmp_path / "plots"
+    cli.main(
+        ["plot", str(directory), "--level", "2", "--evals", record("a.json"), "--out", str(out)]
+    )
+    assert (out / "level2.png").stat().st_size > 10_000
+    bad = {
+        "of a run not plotted": (record("b.json", run="runs/other"), "none of the runs plotted"),
+        "at another level": (record("c.json", level=3), "evaluated level 3, not level 2"),
+        "randomized": (record("d.json", randomize=True), "randomized or transfer"),
+        "past the metrics": (record("e.json", world_steps=10**6), "past the end"),
+        "of another task": (record("f.json", table={"evader_win_rate": 0.5}), "no 'landing_rate'"),
+    }
+    (tmp_path / "g.json").write_text("{not json")
+    bad["corrupt"] = (str(tmp_path / "g.json"), "invalid JSON")
+    for path, message in bad.values():
+        with pytest.raises(SystemExit, match=message):
+            cli.main(["plot", str(directory), "--level", "2", "--evals", path, "--out", str(out)])
+    with pytest.raises(SystemExit, match="--evals needs --level"):
+        cli.main(["plot", str(directory), "--evals", record("a.json"), "--out", str(out)])
 
 
 def test_sweep_figures_have_the_paper_panels():

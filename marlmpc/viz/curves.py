@@ -211,12 +211,14 @@ def level_figure(
     """One level's progress per run against the world-steps trained there: each curriculum
     block's win rate (training, sampled actions; a line) and the deterministic evaluations
     of the run's checkpoints (markers). ``runs``: {label: (metrics rows, [(world-steps at
-    the level, rate), ...])}."""
+    the level, rate), ...])}; a run with neither at the level is left out."""
     fig = new_figure(7.0, 3.8)
     ax = fig.subplots()
     for i, (label, (rows, evals)) in enumerate(runs.items()):
         color = f"C{i % 10}"
         ends, rates = level_blocks(rows, level)
+        if len(ends) == 0 and not evals:
+            continue  # a run that has not trained at this level
         ax.plot(ends, rates, color=color, lw=1.4, label=f"{label}: blocks (training)")
         if evals:
             x, y = zip(*sorted(evals), strict=True)

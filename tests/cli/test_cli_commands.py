@@ -144,8 +144,8 @@ def test_plot_level_draws_a_levels_blocks_and_the_runs_evaluations(tmp_path):
     np.testing.assert_array_equal(ends, [96, 128])  # world-steps trained at level 2
     np.testing.assert_allclose(values, [0.6, 0.8])
     assert steps_at_level(rows, 2, 160) == 32 and steps_at_level(rows, 2, 10) == 0
-    fig = level_figure({"a": (rows, [(32.0, 0.9), (0.0, 0.7)])}, 2)
-    assert len(fig.axes[0].get_lines()) == 2  # blocks, deterministic evaluations
+    fig = level_figure({"a": (rows, [(32.0, 0.9), (0.0, 0.7)]), "b": (rows[:4], [])}, 2)
+    assert len(fig.axes[0].get_lines()) == 2  # a's blocks and evaluations; b never got there
     np.testing.assert_array_equal(fig.axes[0].get_lines()[1].get_xdata(), [0.0, 32.0])
 
     directory = run.prepare_run_dir(_config("lvl"), tmp_path / "runs")

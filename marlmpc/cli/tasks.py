@@ -114,18 +114,35 @@ SEED_FREE = (
 """TrainConfig fields in which runs of one setting may differ (seed, name and when to stop):
 seeds of a setting plot as one band."""
 
+HOW_NOT_WHAT = ("mpc_hessian",)
+"""Actor fields that change how the same quantity is computed (the MPC's Hessian: the same
+matrix in every mode, ``tests/mpc/test_mpc_api.py``), not the setting."""
+
+
+def _setting(config) -> dict:
+    """The config without its ``SEED_FREE`` fields, ``HOW_NOT_WHAT`` and the fields of the
+    other kind of actor (an MLP's ``mpc_*``, ``drone_mass``; an MPC's ``mlp_*``)."""
+    import dataclasses
+
+    setting = {k: v for k, v in dataclasses.asdict(config).items() if k not in SEED_FREE}
+    mpc = config.actor.kind == "mpc"
+    unused = ("mlp_",) if mpc else ("mpc_", "drone_mass")
+    setting["actor"] = {
+        k: v
+        for k, v in setting["actor"].items()
+        if k not in HOW_NOT_WHAT and not k.startswith(unused)
+    }
+    return setting
+
 
 def group_seeds(run_dirs: list[Path]) -> dict[str, list[Path]]:
-    """Runs grouped by their config without ``SEED_FREE`` fields, in first-seen order.
+    """Runs grouped by their setting (``_setting``), in first-seen order.
 
     A group's label is its actor / critic in Table 4's terms ("MPC 256x2/256x2", "MLP
     512x2/512x2 tanh" for a tanh-bounded MLP mean), or, where two groups share one, the
     first run's name.
     """
     run_dirs = [resolve_run(r) for r in run_dirs]
-    import dataclasses
-    import json
-
     from marlmpc.eval.bench import net_size
     from marlmpc.mappo.run import load_run_config
 
@@ -133,8 +150,7 @@ def group_seeds(run_dirs: list[Path]) -> dict[str, list[Path]]:
     actors: dict[str, str] = {}
     for run in run_dirs:
         config = load_run_config(run)
-        setting = {k: v for k, v in dataclasses.asdict(config).items() if k not in SEED_FREE}
-        key = json.dumps(setting, sort_keys=True, default=str)
+        key = json.dumps(_setting(config), sort_keys=True, default=str)
         groups.setdefault(key, []).append(Path(run))
         kind = "MPC" if config.actor.kind == "mpc" else "MLP"
         sizes = f"{net_size(config.actor.hidden)}/{net_size(config.critic.hidden)}"

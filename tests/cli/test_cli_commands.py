@@ -284,21 +284,31 @@ def test_seeds_of_one_setting_plot_as_one_band(tmp_path):
 
     dirs = []
     # Seed 1 was told to stop at level 5: when a run stops is not its setting.
-    for name, seed, stop, hidden, mean in [
-        ("m_s0", 0, None, [16], "linear"),
-        ("m_s1", 1, 5, [16], "linear"),
-        ("w_s0", 0, None, [32], "linear"),
-        ("t_s0", 0, None, [32], "tanh"),
+    # Seed 2 names an MPC setting (its Hessian mode, the same matrix in every mode) that an
+    # MLP does not read: the same setting.
+    for name, seed, stop, hidden, mean, more in [
+        ("m_s0", 0, None, [16], "linear", {}),
+        ("m_s1", 1, 5, [16], "linear", {}),
+        ("w_s0", 0, None, [32], "linear", {}),
+        ("t_s0", 0, None, [32], "tanh", {}),
+        ("m_s2", 2, None, [16], "linear", {"mpc_hessian": "forward", "drone_mass": 0.03}),
     ]:
-        actor = {"hidden": hidden, "mlp_mean": mean}
+        actor = {"hidden": hidden, "mlp_mean": mean, **more}
         config = override(_config(name), {"seed": seed, "stop_level": stop, "actor": actor})
         dirs.append(run.prepare_run_dir(config, tmp_path))
     groups = group_seeds(dirs)
     assert groups == {
-        "MLP 16x1/16x1": dirs[:2],
+        "MLP 16x1/16x1": [*dirs[:2], dirs[4]],
         "MLP 32x1/16x1": [dirs[2]],
         "MLP 32x1/16x1 tanh": [dirs[3]],
     }
+    mpc = [
+        run.prepare_run_dir(
+            override(_config(f"p_s{i}"), {"seed": i, "actor": {"kind": "mpc", **actor}}), tmp_path
+        )
+        for i, actor in enumerate([{}, {"mpc_hessian": "forward"}, {"mpc_horizon": 3}])
+    ]
+    assert list(group_seeds(mpc).values()) == [mpc[:2], mpc[2:]]  # the horizon is a setting
     short = _metrics_rows(8)
     other = [{**r, "success_rate": 1.0 - r["success_rate"]} for r in _metrics_rows()]
     steps, mean, lo, hi = seed_band([short, other], "success_rate")

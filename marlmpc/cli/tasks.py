@@ -223,7 +223,10 @@ def _level_runs(
     from marlmpc.mappo.run import load_run_config, read_metrics
     from marlmpc.viz.curves import steps_at_level
 
-    key = success_label(env).replace(" ", "_")
+    outcomes = task(env).outcomes
+    if evals and outcomes is None:
+        raise ValueError(f"{env} has no evaluation outcomes: there are no records to draw")
+    key = outcomes.success_key if outcomes is not None else ""
     runs: dict[str, tuple[list, list[tuple[float, float]]]] = {}
     names: dict[str, str] = {}
     for run in run_dirs:

@@ -25,7 +25,7 @@ class TaskOutcomes:
 
     Attributes:
         success_label: what the env's ``success`` flag is called in tables and figures
-            ("landing rate").
+            ("landing rate"); ``table`` reports that rate under ``success_key``.
         summary: ``summary(env, infos) -> (sums, finals)`` per step, {name: (W,)} arrays:
             ``sums`` are added over a world's first episode, ``finals`` kept from its last
             step (``marlmpc.eval.episodes``).
@@ -59,6 +59,12 @@ class TaskOutcomes:
     figure: Literal["episode", "trials"]
     transfer: Callable[[Any, Any], Any] | None = None
     mass_sweep: bool = False
+
+    @property
+    def success_key(self) -> str:
+        """The key of the success rate in ``table``'s result: the label's words joined by
+        underscores ("landing rate" -> "landing_rate")."""
+        return self.success_label.replace(" ", "_")
 
     def __post_init__(self) -> None:
         if len(self.bodies) != len(self.body_names):

@@ -10,11 +10,11 @@ block of world-steps.
 from __future__ import annotations
 
 import argparse
-import collections
 import statistics
 from pathlib import Path
 
 from marlmpc.mappo.run import read_metrics
+from marlmpc.viz.curves import level_blocks
 
 
 def level_reached(rows: list[dict]) -> dict[int, int]:
@@ -45,30 +45,27 @@ def level_profile(rows: list[dict]) -> dict[int, dict]:
     """{level: {world_steps, blocks, trace means}} of one run.
 
     world_steps: world-steps trained at the level; blocks: the win rates of the curriculum
-    blocks completed there (a block that advances the run is logged on the iteration that
-    already reports the next level, so it is counted for the level before); each trace in
-    ``PROFILE_TRACES``: its mean over the level's iterations.
+    blocks completed there (``marlmpc.viz.curves.level_blocks``: the block that advances a
+    run counts for the level before); each trace in ``PROFILE_TRACES``: its mean over the
+    level's iterations.
     """
-    out: collections.defaultdict[int, dict] = collections.defaultdict(
-        lambda: {"world_steps": 0, "blocks": [], "n": 0, **dict.fromkeys(PROFILE_TRACES, 0.0)}
-    )
-    prev_level, prev_rate, prev_steps = None, -1.0, 0
+    out: dict[int, dict] = {}
+    prev_steps = 0
     for r in rows:
-        level = int(r["level"])
-        steps = int(r["world_steps"])
-        stats = out[level]
-        stats["world_steps"] += steps - prev_steps
+        stats = out.setdefault(
+            int(r["level"]),
+            {"world_steps": 0, "n": 0, **dict.fromkeys(PROFILE_TRACES, 0.0)},
+        )
+        stats["world_steps"] += int(r["world_steps"]) - prev_steps
         stats["n"] += 1
         for key in PROFILE_TRACES:
             stats[key] += float(r[key])
-        rate = float(r["last_block_success_rate"])
-        if rate != prev_rate and rate >= 0.0:
-            out[level if prev_level is None else prev_level]["blocks"].append(rate)
-        prev_level, prev_rate, prev_steps = level, rate, steps
-    for stats in out.values():
+        prev_steps = int(r["world_steps"])
+    for level, stats in out.items():
         for key in PROFILE_TRACES:
             stats[key] /= max(stats["n"], 1)
-    return dict(out)
+        stats["blocks"] = list(level_blocks(rows, level)[1])
+    return out
 
 
 def markdown_profile(runs: list[Path]) -> str:

@@ -9,31 +9,27 @@ in training.
         [--seed 1] [--parts physics mass inertia disturbance pursuer_mass] [--json OUT]
 
 Nominal and both-parts rates come from ``marlmpc eval`` (without and with --randomize);
-this script runs each part on its own by zeroing the other sigmas in the env's Table 2 rows
-before the episodes are traced.
+this script runs each part on its own with the env's ``draws`` setting (the other sigmas
+of Table 2 at 0).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 from pathlib import Path
-
-import jax.numpy as jnp
 
 from marlmpc.envs.pursuit_evasion.config import PursuitEvasionConfig
 from marlmpc.eval.episodes import learned_controller
 from marlmpc.eval.evaluate import outcome_table, run_episodes
 from marlmpc.eval.runs import eval_env, load_run
 
-SIGMAS = ("sigma_mass", "sigma_inertia", "sigma_force", "sigma_torque")
 PARTS = {
-    "physics": ("sigma_mass", "sigma_inertia"),  # the sigmas a part keeps; the rest are zeroed
-    "mass": ("sigma_mass",),
-    "inertia": ("sigma_inertia",),
-    "disturbance": ("sigma_force", "sigma_torque"),
-    "pursuer_mass": ("sigma_mass",),  # with the evaders' masses held at the nominal
+    "physics": ("mass", "inertia"),  # the env's draws a part keeps
+    "mass": ("mass",),
+    "inertia": ("inertia",),
+    "disturbance": ("force", "torque"),
+    "pursuer_mass": ("mass",),  # with the evaders' masses held at the nominal
 }
 
 
@@ -42,13 +38,11 @@ def evaluate_part(run_dir: Path, part: str, level: int, episodes: int, seed: int
     run = load_run(run_dir)
     if run.config.env != "pursuit_evasion":
         raise ValueError(f"{run_dir} is a {run.config.env} run; this splits pursuit-evasion's")
-    extra = {}
+    extra = {"draws": PARTS[part]}
     if part == "pursuer_mass":
         nominal = run.config.env_kwargs.get("nominal_mass", PursuitEvasionConfig.nominal_mass)
         extra["evader_mass"] = (nominal, nominal)
     env = eval_env(run.config, episodes, level, randomize=True, **extra)
-    zeroed = {n: jnp.zeros_like(getattr(env.levels, n)) for n in SIGMAS if n not in PARTS[part]}
-    env.levels = dataclasses.replace(env.levels, **zeroed)
     controller = learned_controller(env, run.learners)
     results = run_episodes(env, run.config.env, controller, run.params, seed, level=level)
     return {

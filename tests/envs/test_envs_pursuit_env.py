@@ -277,6 +277,24 @@ def test_evaluation_overrides():
     assert e.specs["evader_0"].action_high[3] == pytest.approx(1.5 * MG, rel=1e-6)
 
 
+def test_draws_choose_which_quantities_are_randomized():
+    def first_step(draws):
+        e = make("pursuit_evasion", n_worlds=N, level=10, draws=draws)
+        _, s = jax.jit(e.reset)(jax.random.key(0))
+        _, s, *_ = jax.jit(e.step)(jax.random.key(1), s, actions(e))
+        mass_off = np.abs(np.asarray(s.sim.params.mass) - e.cfg.nominal_mass).max()
+        inertia = np.asarray(s.sim.params.J)
+        inertia_off = np.abs(inertia - inertia[0, 0]).max()
+        return mass_off, inertia_off, np.abs(np.asarray(s.sim.states.force)).max()
+
+    mass, inertia, force = first_step(("force", "torque"))
+    assert mass == 0.0 and inertia == 0.0 and force > 1e-4
+    mass, inertia, force = first_step(("mass",))
+    assert mass > 1e-4 and inertia == 0.0 and force == 0.0
+    mass, inertia, force = first_step(("mass", "inertia", "force", "torque"))
+    assert mass > 1e-4 and inertia > 1e-9 and force > 1e-4
+
+
 def test_new_episodes_use_the_new_level_randomization(env, step, start):
     state = env.set_level(crafted(start[1]), 6).replace(
         time=jnp.full((N,), env.cfg.episode_steps - 1, jnp.int32)
@@ -293,6 +311,8 @@ def test_bad_input_is_rejected(env, start):
         make("pursuit_evasion", level=11)
     with pytest.raises(ValueError, match="evader_mass"):
         make("pursuit_evasion", evader_mass=(0.04, -1.0))
+    with pytest.raises(ValueError, match="draws: unknown \\['drag'\\]"):
+        make("pursuit_evasion", draws=("mass", "drag"))
     with pytest.raises(ValueError, match="evader_thrust_range"):
         make("pursuit_evasion", evader_thrust_range=(1.5, 0.5))
     with pytest.raises(ValueError, match="evader_1"):

@@ -18,6 +18,10 @@ Array = jax.Array
 Vec3 = tuple[float, float, float]
 
 
+DRAWS = ("mass", "inertia", "force", "torque")
+"""The randomized quantities of Table 2, each drawn with the level's ``sigma_<name>``."""
+
+
 @struct.dataclass
 class PursuitEvasionLevels:
     """Table 2 as arrays, one row per level (leading axis n_levels); SI units.
@@ -64,6 +68,12 @@ def paper_levels() -> PursuitEvasionLevels:
     )
 
 
+def drawn_levels(levels: PursuitEvasionLevels, draws: tuple[str, ...]) -> PursuitEvasionLevels:
+    """``levels`` with the sigma of every quantity in ``DRAWS`` but ``draws`` set to 0."""
+    off = {f"sigma_{n}": jnp.zeros_like(getattr(levels, f"sigma_{n}")) for n in DRAWS}
+    return levels.replace(**{k: v for k, v in off.items() if k.removeprefix("sigma_") not in draws})
+
+
 @dataclass(frozen=True)
 class PursuitEvasionConfig:
     """Pursuit-evasion settings; ``make("pursuit_evasion", **fields)`` overrides any of them.
@@ -91,6 +101,9 @@ class PursuitEvasionConfig:
     assume)."""
     randomize: bool = True
     """Draw mass, inertia and disturbances from the level's sigmas; False: nominal, none."""
+    draws: tuple[str, ...] = DRAWS
+    """Which of the level's draws ``randomize`` makes, any of ``DRAWS`` (mass, inertia,
+    force, torque); the others keep the nominal mass and inertia, or no disturbance."""
     evader_mass: tuple[float, float] | None = None
     """Evaluation override: simulated masses (kg) of evader 0 and 1 (only the simulator's;
     MPC models keep the nominal mass). Overrides the mass draw of the evaders."""
@@ -181,6 +194,9 @@ class PursuitEvasionConfig:
             raise ValueError(
                 f"geofence_low {self.geofence_low} must lie below {self.geofence_high}"
             )
+        unknown = sorted(set(self.draws) - set(DRAWS))
+        if unknown:
+            raise ValueError(f"draws: unknown {unknown}; choose from {list(DRAWS)}")
         if self.spawn_tries < 1:
             raise ValueError(f"spawn_tries must be at least 1, got {self.spawn_tries}")
         lo, hi = self.evader_thrust_range

@@ -37,6 +37,7 @@ from marlmpc.envs.pursuit_evasion import pursuer_law as law
 from marlmpc.envs.pursuit_evasion.config import (
     PursuitEvasionConfig,
     PursuitEvasionLevels,
+    drawn_levels,
     paper_levels,
 )
 from marlmpc.envs.pursuit_evasion.constraints import evader_constraints
@@ -110,7 +111,7 @@ class PursuitEvasionEnv(SpecDims):
         cfg = PursuitEvasionConfig(**overrides)
         self.cfg = cfg
         self.n_worlds = cfg.n_worlds
-        self.levels: PursuitEvasionLevels = paper_levels()
+        self.levels: PursuitEvasionLevels = drawn_levels(paper_levels(), cfg.draws)
         self.n_levels = 10
         self.success_threshold = cfg.success_threshold
         self.world = dw.DroneWorld(

@@ -18,11 +18,14 @@ from marlmpc.viz.curves import level_blocks
 
 
 def level_reached(rows: list[dict]) -> dict[int, int]:
-    """{level: world-steps at the end of the iteration that first ran at it}."""
+    """{level: world-steps at which it was first trained}: the start of the first
+    iteration at it, or the end of the iteration whose block promoted the run to it
+    (``next_level``), so a run that stopped on reaching a level lists it."""
     out: dict[int, int] = {}
     for r in rows:
-        level = int(r["level"])
-        out.setdefault(level, int(r["world_steps"]) - int(r["world_steps"] / r["iteration"]))
+        start = int(r["world_steps"]) - int(r["world_steps"] / r["iteration"])
+        out.setdefault(int(r["level"]), start)
+        out.setdefault(int(r["next_level"]), int(r["world_steps"]))
     return out
 
 

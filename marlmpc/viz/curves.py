@@ -33,11 +33,17 @@ def _with_episodes(rows: Rows) -> Rows:
     return [r for r in rows if r.get("episodes", 1.0) > 0]
 
 
+def level_after(rows: Rows) -> np.ndarray:
+    """(T,) the curriculum level from the end of each iteration on (``next_level``: the
+    level its block promoted the run to, so a run that stopped on reaching a level shows
+    it)."""
+    return column(rows, "next_level")
+
+
 def level_advances(rows: Rows) -> np.ndarray:
-    """World steps at which the curriculum level rose."""
-    steps, level = column(rows, "world_steps"), column(rows, "level")
-    up = np.flatnonzero(np.diff(level) > 0) + 1
-    return steps[up]
+    """World steps at which the curriculum level rose (the end of the iteration whose
+    block promoted the run)."""
+    return column(rows, "world_steps")[level_after(rows) > column(rows, "level")]
 
 
 def seed_band(
@@ -47,18 +53,23 @@ def seed_band(
 
     Each run's column is smoothed on its own (iterations without an ended episode are
     skipped for rate columns and carry the last value); returns (world_steps, mean, low,
-    high) over the runs that reached each iteration (low/high: the seeds' range).
+    high) over the runs that reached each iteration (low/high: the seeds' range); the
+    level of a run that stopped earlier is held at the one it reached.
     """
     longest = max(group, key=len)
     steps = column(longest, "world_steps")
     values = np.full((len(group), len(steps)), np.nan)
     for i, rows in enumerate(group):
-        x = column(rows, name)
+        x = level_after(rows) if name == "level" else column(rows, name)
         if name in RATE_COLUMNS:
             has = np.asarray([r.get("episodes", 1.0) > 0 for r in rows])
             x = _carry_forward(np.where(has, x, np.nan))
             x = np.where(np.isnan(x), 0.0, x)
-        values[i, : len(x)] = x if name == "level" else smooth(x, window)
+        if name == "level":
+            values[i, : len(x)] = x
+            values[i, len(x) :] = x[-1]  # a run that stopped stays at the level it reached
+        else:
+            values[i, : len(x)] = smooth(x, window)
     with np.errstate(all="ignore"):
         return steps, np.nanmean(values, 0), np.nanmin(values, 0), np.nanmax(values, 0)
 
@@ -104,7 +115,7 @@ def training_curves_figure(
         axes[1].plot(steps, smooth(column(done, "success_rate"), window), color=color, label=label)
         axes[2].step(
             column(rows, "world_steps"),
-            column(rows, "level"),
+            level_after(rows),
             where="post",
             color=color,
             label=label,

@@ -36,6 +36,7 @@ def _config(name, env="landing"):
 
 def _metrics_rows(n=12):
     levels = [1] * 4 + [2] * 4 + [3] * 4
+    next_levels = levels[1:] + levels[-1:]  # the level each iteration's block leaves the run at
     return [
         {
             "iteration": i + 1,
@@ -45,6 +46,7 @@ def _metrics_rows(n=12):
             "success_rate": min(1.0, 0.1 * i),
             "episode_return": float(i),
             "level": levels[i],
+            "next_level": next_levels[i],
         }
         for i in range(n)
     ]
@@ -127,7 +129,12 @@ def test_plot_command_draws_figure_3_and_7(run_dir):
     fig3 = training_curves_figure({"a": rows, "b": rows})
     assert len(fig3.axes) == 3
     assert [len(ax.get_lines()) for ax in fig3.axes] == [2, 2, 2]
-    np.testing.assert_array_equal(level_advances(rows), [160, 288])
+    np.testing.assert_array_equal(level_advances(rows), [128, 256])  # the promoting blocks' ends
+    # A run that stopped on reaching level 2 (its last iteration trained level 1) shows level 2.
+    fig3 = training_curves_figure({"a": rows[:4], "seeds": [rows[:4], rows]})
+    assert fig3.axes[2].get_lines()[0].get_ydata()[-1] == 2
+    band = fig3.axes[2].get_lines()[1].get_ydata()
+    assert band[3] == 2 and band[-1] == 2.5  # the stopped seed is held at level 2
     fig7 = success_levels_figure({"a": rows})
     # raw + smoothed line and one dashed line per level advance
     assert len(fig7.axes) == 1 and len(fig7.axes[0].get_lines()) == 2 + 2

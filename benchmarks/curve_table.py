@@ -48,9 +48,8 @@ def level_profile(rows: list[dict]) -> dict[int, dict]:
     """{level: {world_steps, blocks, trace means}} of one run.
 
     world_steps: world-steps trained at the level; blocks: the win rates of the curriculum
-    blocks completed there (``marlmpc.viz.curves.level_blocks``: the block that advances a
-    run counts for the level before); each trace in ``PROFILE_TRACES``: its mean over the
-    level's iterations.
+    blocks completed there (``marlmpc.viz.curves.level_blocks``); each trace in
+    ``PROFILE_TRACES``: its mean over the level's iterations.
     """
     out: dict[int, dict] = {}
     prev_steps = 0

@@ -183,20 +183,13 @@ def level_blocks(rows: Rows, level: int) -> tuple[np.ndarray, np.ndarray]:
     """The curriculum blocks completed at ``level``: (world-steps trained at the level when
     each block ended, the block's win rate), each (B,).
 
-    A block's rate is logged in ``last_block_success_rate`` on the iteration that ends it;
-    the block that advances a run past ``level`` is logged on the first iteration of the
-    next level, so it is counted for this one.
+    A block's rate is logged in ``last_block_success_rate`` on the iteration that ends it,
+    an iteration that trained at the block's level (the one that promotes the run reports
+    the new level in ``next_level``).
     """
-    at = _cumulative_at_level(rows, level)
     rates = column(rows, "last_block_success_rate")
-    levels = column(rows, "level")
-    ends, values = [], []
-    for i in range(1, len(rows)):
-        ended_here = levels[i - 1] == level and levels[i] in (level, level + 1)
-        if ended_here and rates[i] != rates[i - 1] and rates[i] >= 0.0:
-            ends.append(at[i])
-            values.append(rates[i])
-    return np.asarray(ends, float), np.asarray(values, float)
+    ended = (np.diff(rates, prepend=-1.0) != 0) & (rates >= 0.0) & (column(rows, "level") == level)
+    return _cumulative_at_level(rows, level)[ended], rates[ended]
 
 
 def _cumulative_at_level(rows: Rows, level: int) -> np.ndarray:

@@ -144,8 +144,8 @@ def test_plot_level_draws_a_levels_blocks_and_the_runs_evaluations(tmp_path):
     from marlmpc.viz.curves import level_blocks, level_figure, steps_at_level
 
     # Levels 1, 2, 3 for 4 iterations of 32 world-steps each; a block's rate is logged on
-    # the iteration that ends it, the advancing block's on the next level's first one.
-    rates = [-1.0, -1.0, 0.5, 0.5, 0.72, 0.72, 0.6, 0.6, 0.8, 0.8, 0.8, 0.9]
+    # the iteration that ends it, the advancing block's on the old level's last one.
+    rates = [-1.0, -1.0, 0.5, 0.72, 0.72, 0.72, 0.6, 0.8, 0.8, 0.8, 0.8, 0.9]
     rows = [dict(r, last_block_success_rate=x) for r, x in zip(_metrics_rows(), rates, strict=True)]
     ends, values = level_blocks(rows, 2)
     np.testing.assert_array_equal(ends, [96, 128])  # world-steps trained at level 2

@@ -7,7 +7,7 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 170.0
+max_minutes: 154.0
 stop_level: 10
 stop_world_steps: null
 init_from: null

@@ -30,7 +30,7 @@ EPISODES = 64
 
 # name: (env's success key in the outcome table, level, quoted rate)
 SHIPPED = {
-    "pe_mpc_256x2": ("evader_win_rate", 10, 0.838),
+    "pe_mpc_256x2": ("evader_win_rate", 10, 0.866),
     "pe_mpc_safe_256x2": ("evader_win_rate", 10, 0.866),
     "pe_mlp_512x2": ("evader_win_rate", 10, 0.782),
     "landing_mpc": ("landing_rate", 6, 0.805),

@@ -32,7 +32,7 @@ EPISODES = 64
 SHIPPED = {
     "pe_mpc_256x2": ("evader_win_rate", 10, 0.866),
     "pe_mpc_safe_256x2": ("evader_win_rate", 10, 0.866),
-    "pe_mlp_512x2": ("evader_win_rate", 10, 0.782),
+    "pe_mlp_512x2": ("evader_win_rate", 10, 0.978),
     "landing_mpc": ("landing_rate", 6, 0.805),
     "landing_mlp_256x2": ("landing_rate", 6, 0.985),
     "landing_mpc_robust": ("landing_rate", 6, 0.99),

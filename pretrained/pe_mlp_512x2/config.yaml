@@ -1,5 +1,5 @@
-# resolved config of run 'pe_mlp512t_s0'
-name: pe_mlp512t_s0
+# resolved config of run 'pe_mlp_pub_s0'
+name: pe_mlp_pub_s0
 env: pursuit_evasion
 env_kwargs: {}
 level: 1
@@ -7,9 +7,10 @@ curriculum: true
 curriculum_block_world_steps: 640000
 curriculum_regress: null
 total_world_steps: 256000000
-max_minutes: 115.0
+max_minutes: 170.0
 stop_level: null
-stop_world_steps: 120000000
+stop_world_steps: 100000000
+init_from: null
 seed: 0
 checkpoint_every: 10
 ppo:
@@ -22,7 +23,7 @@ ppo:
   clip_eps: 0.2
   value_clip_eps: 0.2
   entropy_coef: 0.01
-  entropy_reduction: sum
+  entropy_reduction: mean
   value_coef: 1.0
   max_grad_norm: 0.5
   lr: 0.0003
@@ -42,6 +43,11 @@ actor:
   mpc_dt: 0.02
   drone_mass: 0.0406
   mpc_iterations: null
+  mpc_hessian: forward
+  mpc_delay_steps: 0
+  mpc_thrust_adaptation_s: 0.0
+  mpc_constraints: null
+  mpc_constraint_penalty: null
   mpc_cost: null
 critic:
   hidden:

@@ -5,7 +5,9 @@ Each policy's quoted figure is its deterministic rate on the results page's seed
 episodes (seed 1: 500 pursuit-evasion episodes, 200 landing trials); here 64 other seeded
 episodes (seed 0) must reach that figure minus 3 binomial standard deviations of a
 64-episode rate, sqrt(p (1 - p) / 64): a fresh draw of episodes, not the same ones, so only
-a policy that got worse fails. The robust landing policies are held to their transfer-world
+a policy that got worse fails. A quoted rate of 100 % takes its standard deviation at the
+rule-of-three bound instead, 1 - 3 / n for n quoted episodes, so one lost episode in 64 is
+not read as a regression. The robust landing policies are held to their transfer-world
 rate too (``marlmpc eval --transfer``; the constrained landing only to that one), the
 constrained evaders to their share of self-inflicted deaths.
 """
@@ -27,12 +29,14 @@ docs/results/constraints.md."""
 
 PRETRAINED = pretrained_dir()
 EPISODES = 64
+QUOTED_EPISODES = {"evader_win_rate": 500, "landing_rate": 200}
+"""Episodes behind each quoted rate, by the env's success key."""
 
 # name: (env's success key in the outcome table, level, quoted rate)
 SHIPPED = {
     "pe_mpc_256x2": ("evader_win_rate", 10, 0.866),
     "pe_mpc_safe_256x2": ("evader_win_rate", 10, 0.866),
-    "pe_mlp_512x2": ("evader_win_rate", 10, 0.978),
+    "pe_mlp_512x2": ("evader_win_rate", 10, 1.0),
     "landing_mpc": ("landing_rate", 6, 0.805),
     "landing_mlp_256x2": ("landing_rate", 6, 0.985),
     "landing_mpc_robust": ("landing_rate", 6, 0.99),
@@ -75,7 +79,7 @@ def test_shipped_policy_reaches_its_quoted_rate(name):
     key, level, quoted = SHIPPED[name]
     report, _ = evaluate_run(PRETRAINED / name, episodes=EPISODES, level=level, seed=0)
     assert report["level"] == level
-    _assert_reaches(report["table"][key], quoted)
+    _assert_reaches(report["table"][key], quoted, QUOTED_EPISODES[key])
     if name in SELF_INFLICTED:
         table, evaders, target = report["table"], 2 * EPISODES, SELF_INFLICTED[name]
         share = (table["evader_collisions"] + table["boundary"]) / evaders
@@ -89,9 +93,10 @@ def test_robust_policy_reaches_its_quoted_transfer_rate(name):
     report, _ = evaluate_run(
         PRETRAINED / name, episodes=EPISODES, level=level, seed=0, transfer=True
     )
-    _assert_reaches(report["table"][key], QUOTED_TRANSFER[name])
+    _assert_reaches(report["table"][key], QUOTED_TRANSFER[name], QUOTED_EPISODES[key])
 
 
-def _assert_reaches(rate: float, quoted: float) -> None:
-    margin = 3 * math.sqrt(quoted * (1 - quoted) / EPISODES)
+def _assert_reaches(rate: float, quoted: float, quoted_episodes: int) -> None:
+    p = 1 - 3 / quoted_episodes if quoted == 1.0 else quoted
+    margin = 3 * math.sqrt(p * (1 - p) / EPISODES)
     assert rate >= quoted - margin, (rate, quoted, margin)

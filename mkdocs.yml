@@ -90,7 +90,14 @@ plugins:
             show_source: false
             members_order: source
             merge_init_into_class: true
+            # Signatures go in a code box of their own, wrapped by ruff (the docs extra) at
+            # line_length, one parameter a line: a longer line would be cut off at the
+            # box's edge (60 fits a method's box, nested three deep, at the theme's
+            # narrowest two-sidebar width). Without ruff or black installed they stay one
+            # long line, and the build says so.
             separate_signature: true
+            line_length: 60
             show_signature_annotations: true
+            signature_crossrefs: true
             heading_level: 2
             filters: ["!^_"]

@@ -3,7 +3,8 @@
 Subpackages, data flowing one way:
 ``dynamics`` -> ``mpc`` -> ``policies`` -> ``envs`` -> ``mappo`` -> ``eval`` / ``viz`` /
 ``deploy`` -> ``cli``; ``api`` is the library's front door (``make``, ``load_policy``,
-``evaluate``, ``train``, here as ``marlmpc.<name>``).
+``evaluate``, ``train``, ``list_policies``, here as ``marlmpc.<name>``; errors of one's
+own input are ``marlmpc.errors.MarlmpcError``).
 
 Importing ``marlmpc`` is cheap: JAX, crazyflow and the rest load only when a subpackage
 that needs them is imported or a front-door function is called. Importing it installs
@@ -12,6 +13,7 @@ that needs them is imported or a front-door function is called. Importing it ins
 
 import os as _os
 
+from marlmpc import errors  # noqa: F401 - marlmpc.errors.MarlmpcError, cheap
 from marlmpc import quiet as _quiet
 
 # crazyflow refuses to import once scipy is loaded without SCIPY_ARRAY_API=1 (and sets it
@@ -23,7 +25,7 @@ __version__ = "0.1.0"
 
 _quiet.install()
 
-_API = ("make", "load_policy", "evaluate", "train", "Policy")
+_API = ("make", "load_policy", "evaluate", "train", "list_policies", "Policy")
 
 __all__ = ["__version__", *_API]
 
@@ -34,3 +36,8 @@ def __getattr__(name: str):
 
         return getattr(api, name)
     raise AttributeError(f"module 'marlmpc' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The front door's names appear in ``dir(marlmpc)`` though they load on first use."""
+    return sorted({*globals(), *_API})

@@ -1,13 +1,23 @@
 """The library's front door: build an env, act with a trained policy, train, evaluate.
 
+Example:
+    ```python
+    import jax
     import marlmpc
+
+    print(marlmpc.list_policies()[0]["name"])            # the shipped policies
     env = marlmpc.make("landing", n_worlds=4, level=6)
-    policy = marlmpc.load_policy("landing_mpc")          # a shipped policy, or a run dir
+    policy = marlmpc.load_policy("landing_mlp_256x2")    # a shipped policy, or a run dir
     obs, state = env.reset(jax.random.key(0))
     memory = policy.init_memory(env.n_worlds)
     actions, memory = policy.act(obs, env.mpc_state(state), memory)
-    report = marlmpc.evaluate("landing_mpc", episodes=100, level=6)
-    result = marlmpc.train("landing_mlp", name="mine", max_minutes=5)
+    obs, state, rewards, dones, infos = env.step(jax.random.key(1), state, actions)
+    report = marlmpc.evaluate("landing_mlp_256x2", episodes=2, level=6)
+    ```
+
+``marlmpc.train("landing_mlp", name="mine", max_minutes=5)`` trains into ``runs/mine``
+(``resume=True`` continues it, ``force=True`` starts it again). A bad argument raises a
+``marlmpc.errors.MarlmpcError`` whose one-line message names the keyword to change.
 
 Everything here imports its heavy modules when called, so ``import marlmpc`` stays cheap.
 """
@@ -18,20 +28,66 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from marlmpc import errors
 
-def resolve_policy(path_or_name: str | Path) -> Path:
-    """A run directory: ``path_or_name`` itself, or the shipped policy of that name."""
+
+def resolve_policy(path_or_name: str | Path, name: str = "path_or_name") -> Path:
+    """A run directory: ``path_or_name`` itself, or the shipped policy of that name.
+
+    Raises:
+        InvalidArgument: not a str or Path.
+        NotFound: neither a run directory nor a shipped policy (the message lists those).
+    """
     from marlmpc.resources import resolve_run
 
-    return resolve_run(path_or_name)
+    if not isinstance(path_or_name, str | Path):
+        raise errors.InvalidArgument(
+            f"{name} must be a run directory or a shipped policy's name (str or Path),"
+            f" got {path_or_name!r}"
+        )
+    try:
+        return resolve_run(path_or_name)
+    except FileNotFoundError as err:
+        raise errors.NotFound(str(err)) from None
+
+
+def list_policies() -> list[dict[str, Any]]:
+    """The shipped policies, one dict each: ``name``, ``task``, ``actors``, ``level``,
+    ``world_steps``, ``quoted`` ({rate name: deterministic rate}), ``quoted_episodes`` and
+    ``card`` (its model card in the documentation)."""
+    import yaml
+
+    from marlmpc.resources import pretrained_dir, shipped_policies
+
+    found = []
+    for name in shipped_policies():
+        card = pretrained_dir() / name / "card.yaml"
+        data = yaml.safe_load(card.read_text()) if card.is_file() else {}
+        found.append({"name": name, **data})
+    return found
 
 
 def make(env: str, **overrides: Any):
     """A registered environment (``marlmpc.envs.make``): ``env`` its name, ``overrides``
-    fields of its config (``n_worlds``, ``level``, ...)."""
+    fields of its config (``n_worlds``, ``level``, ...).
+
+    Raises:
+        InvalidArgument: an unknown env or field, or a value of the wrong type or range.
+    """
     from marlmpc.envs import make as make_env
 
-    return make_env(env, **overrides)
+    if not isinstance(env, str):
+        raise errors.InvalidArgument(f"env must be an environment's name (str), got {env!r}")
+    for key in ("n_worlds", "level"):
+        if key in overrides:
+            errors.integer(overrides[key], key, minimum=1)
+    try:
+        return make_env(env, **overrides)
+    except errors.MarlmpcError:
+        raise
+    except (KeyError, TypeError, ValueError) as err:
+        message = err.args[0] if err.args else str(err)
+        raise errors.InvalidArgument(f"make({env!r}): {message}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,7 +101,7 @@ class Policy:
 
     run: Any
     agents: tuple[str, ...]
-    _act: Any = field(default=None, repr=False)
+    _act: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "_act", _act_fn(self.run, self.agents))
@@ -137,10 +193,17 @@ def _act_fn(run: Any, agents: tuple[str, ...]):
 
 
 def load_policy(path_or_name: str | Path) -> Policy:
-    """The trained policy of a run directory or a shipped policy (``pretrained/<name>``)."""
+    """The trained policy of a run directory or a shipped policy (``pretrained/<name>``;
+    ``list_policies()`` names them).
+
+    Raises:
+        NotFound: no such run or policy, or a run without its config or checkpoint.
+        marlmpc.mappo.checkpoint.CheckpointError: a checkpoint that is corrupt, not a
+            marlmpc checkpoint, or of another config.
+    """
     from marlmpc.eval.runs import load_run
 
-    run = load_run(resolve_policy(path_or_name))
+    run = load_run(_run_dir(path_or_name))
     agents = tuple(a for g in run.learners.groups for a in g)
     return Policy(run, agents)
 
@@ -153,24 +216,140 @@ def evaluate(
     transfer: bool = False,
 ) -> dict[str, Any]:
     """The deterministic evaluation report of a run or shipped policy (as ``marlmpc eval``;
-    ``report["table"]`` holds the rates); writes nothing."""
+    ``report["table"]`` holds the rates); writes nothing.
+
+    Raises:
+        InvalidArgument: ``episodes`` below 1, ``level`` out of the task's range, a negative
+            ``seed`` or a ``transfer`` that is not a bool (the message names the keyword).
+        NotFound: no such run or policy.
+    """
     from marlmpc.eval.evaluate import evaluate_run
 
-    report, _ = evaluate_run(resolve_policy(path_or_name), episodes, level, seed, transfer=transfer)
+    errors.integer(episodes, "episodes", minimum=1)
+    if level is not None:
+        errors.integer(level, "level", minimum=1)
+    errors.integer(seed, "seed", minimum=0)
+    errors.flag(transfer, "transfer")
+    run_dir = _run_dir(path_or_name)
+    try:
+        report, _ = evaluate_run(run_dir, episodes, level, seed, transfer=transfer)
+    except errors.MarlmpcError:
+        raise
+    except ValueError as err:
+        raise errors.InvalidArgument(str(err)) from None
     return report
 
 
-def train(preset_or_config: Any, runs: str | Path = "runs", force: bool = False, **overrides: Any):
+def _run_dir(path_or_name: Any) -> Path:
+    """``resolve_policy``, and a folder that holds a config and a checkpoint (NotFound)."""
+    from marlmpc.eval.runs import require_checkpoint
+
+    run_dir = resolve_policy(path_or_name)
+    try:
+        require_checkpoint(run_dir)
+    except FileNotFoundError as err:
+        raise errors.NotFound(str(err)) from None
+    return run_dir
+
+
+def train(
+    preset_or_config: Any,
+    runs: str | Path = "runs",
+    force: bool = False,
+    resume: bool | str | Path = False,
+    **overrides: Any,
+):
     """Train a preset (its name, e.g. ``"landing_mlp"``) or a ``TrainConfig`` with nested
     field ``overrides`` (``name="mine", ppo={"lr": 1e-4}, max_minutes=5``) into
-    ``runs/<name>/``; returns the ``marlmpc.mappo.run.RunResult``."""
-    from marlmpc.mappo.config import TrainConfig, override
-    from marlmpc.mappo.presets import load_preset
-    from marlmpc.mappo.run import prepare_run_dir, run_training
+    ``runs/<name>/``; returns the ``marlmpc.mappo.run.RunResult``.
 
+    Args:
+        force: start ``runs/<name>/`` again if it exists.
+        resume: True continues ``runs/<name>/`` from its checkpoint, with the settings it
+            was started with (``overrides`` may change only ``max_minutes``,
+            ``stop_level`` and ``stop_world_steps``); a path continues that run directory.
+
+    Raises:
+        InvalidArgument: an unknown preset or field, or a value out of range (the message
+            names the keyword), ``force`` together with ``resume``.
+        RunExists: ``runs/<name>/`` exists and neither ``force`` nor ``resume`` is set.
+        NotFound: ``resume`` names a run without a checkpoint.
+    """
+    from marlmpc.mappo import checkpoint
+    from marlmpc.mappo.config import TrainConfig, override, problems
+    from marlmpc.mappo.presets import load_preset
+    from marlmpc.mappo.run import load_run_config, prepare_run_dir, run_training
+
+    errors.flag(force, "force")
+    if not isinstance(resume, bool | str | Path):
+        raise errors.InvalidArgument(
+            f"resume must be True, False or a run directory, got {resume!r}"
+        )
+    if force and resume is not False:
+        raise errors.InvalidArgument("force=True and resume= exclude each other: pick one")
+    if not isinstance(runs, str | Path):
+        raise errors.InvalidArgument(f"runs must be a folder (str or Path), got {runs!r}")
     if isinstance(preset_or_config, TrainConfig):
-        config = override(preset_or_config, overrides) if overrides else preset_or_config
+        config = preset_or_config
+        try:
+            config = override(config, overrides) if overrides else config
+        except (KeyError, TypeError, ValueError) as err:
+            raise errors.InvalidArgument(_keyword_message(err)) from None
+    elif isinstance(preset_or_config, str):
+        try:
+            config = load_preset(preset_or_config, overrides or None)
+        except (KeyError, TypeError, ValueError) as err:
+            raise errors.InvalidArgument(_keyword_message(err)) from None
     else:
-        config = load_preset(str(preset_or_config), overrides or None)
-    run_dir = prepare_run_dir(config, Path(runs), force)
-    return run_training(config, run_dir)
+        raise errors.InvalidArgument(
+            "preset_or_config must be a preset's name or a TrainConfig,"
+            f" got {type(preset_or_config).__name__}"
+        )
+    if resume is False:
+        _check_config(config, problems)
+        try:
+            run_dir = prepare_run_dir(config, Path(runs), force)
+        except FileExistsError:
+            where = Path(runs) / config.name
+            raise errors.RunExists(
+                f"run directory {where} already exists: pass force=True to start it again"
+                " or resume=True to continue it"
+            ) from None
+        return run_training(config, run_dir)
+    run_dir = Path(runs) / config.name if resume is True else Path(resume)
+    if not checkpoint.exists(run_dir):
+        raise errors.NotFound(f"cannot resume {run_dir}: it holds no checkpoint")
+    saved = load_run_config(run_dir)
+    stops = ("max_minutes", "stop_level", "stop_world_steps")
+    changed = {k: v for k, v in overrides.items() if k in stops}
+    other = sorted(k for k in overrides if k not in (*stops, "name"))
+    if other:
+        raise errors.InvalidArgument(
+            f"resume continues {run_dir} with its own settings; only {', '.join(stops)} may"
+            f" change, not {', '.join(other)}"
+        )
+    config = override(saved, changed) if changed else saved
+    _check_config(config, problems)
+    return run_training(config, run_dir, resume=True)
+
+
+def _check_config(config: Any, problems: Any) -> None:
+    """InvalidArgument naming the first setting of ``config`` out of range."""
+    found = problems(config)
+    if found:
+        path, what = found[0]
+        raise errors.InvalidArgument(f"{_keyword(path)} {what}")
+
+
+def _keyword(path: str) -> str:
+    """A config field path as a ``train`` keyword: ``ppo.lr`` -> ``ppo={'lr': ...}``."""
+    head, _, rest = path.partition(".")
+    return f"{head}={{{rest!r}: ...}}" if rest else path
+
+
+def _keyword_message(err: Exception) -> str:
+    """A config error's message in keyword terms (``override.ppo: ...`` -> ``ppo: ...``)."""
+    message = err.args[0] if err.args else str(err)
+    for prefix in ("override.", "override: ", "config."):
+        message = message.replace(prefix, "")
+    return message

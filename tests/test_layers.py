@@ -14,6 +14,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "marlmpc"
 # marlmpc above them).
 LAYERS = {
     "quiet": 0,
+    "errors": 0,
     "resources": 0,
     "hostcpu": 0,
     "dynamics": 1,

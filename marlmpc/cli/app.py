@@ -10,8 +10,13 @@ compilation cache in the user's cache folder (``MARLMPC_JAX_CACHE``: another fol
 
 from __future__ import annotations
 
+import functools
+import inspect
+import io
 import os
+import re
 import sys
+import typing
 import warnings
 from pathlib import Path
 
@@ -50,14 +55,88 @@ def main(argv: list[str] | None = None) -> None:
     _set_up_jax()
     import tyro
 
+    from marlmpc.cli import helptext
+
+    helptext.install()
+
     if args[0] == "train":
-        tyro.cli(_train(args[1:]), args=_train_args(args[1:]), prog="marlmpc train")
+        preset = next((a for a in args[1:] if not a.startswith("-")), "PRESET")
+        hint = f"marlmpc train {preset} --help"
+        parse(tyro.cli, _train(args[1:]), _train_args(args[1:]), "marlmpc train", hint)
     elif args[0] == "bench":
         tyro.extras.subcommand_cli_from_dict(
             commands.bench_commands(), args=args[1:], prog="marlmpc bench"
         )
     else:
-        tyro.cli(flat[args[0]], args=args[1:], prog=f"marlmpc {args[0]}")
+        prog = f"marlmpc {args[0]}"
+        parse(tyro.cli, flat[args[0]], args[1:], prog, f"{prog} --help")
+
+
+def parse(cli, fn, args: list[str], prog: str, hint: str) -> None:
+    """``cli(fn, args=args, prog=prog)`` (tyro), its parse errors as one line ending in
+    where the options are listed (``hint``); help and the command's own output unchanged.
+
+    tyro prints a parse error as a box on the console; while it parses, its output goes to
+    a buffer, and the command, once called, writes to the real streams.
+    """
+    out, err, buffer, entered = sys.stdout, sys.stderr, io.StringIO(), []
+
+    from marlmpc.cli.helptext import flat_args
+
+    @functools.wraps(fn)
+    def command(*a, **k):
+        sys.stdout, sys.stderr = out, err
+        entered.append(True)
+        return fn(*a, **k)
+
+    # tyro reads help from the docstring of the function it is given, resolving its hints
+    # in that function's module: the wrapper carries both itself (no __wrapped__ to follow).
+    command.__doc__ = flat_args(fn.__doc__)
+    command.__annotations__ = typing.get_type_hints(fn, include_extras=True)
+    command.__signature__ = inspect.signature(fn, eval_str=True)
+    del command.__wrapped__
+
+    sys.stdout = sys.stderr = buffer
+    try:
+        cli(command, args=args, prog=prog)
+    except SystemExit as stop:
+        if entered:
+            raise
+        sys.stdout, sys.stderr = out, err
+        if not stop.code:  # --help
+            out.write(buffer.getvalue())
+            raise
+        sys.exit(f"{prog}: {one_line(buffer.getvalue())}; see {hint}")
+    finally:
+        sys.stdout, sys.stderr = out, err
+    if not entered:
+        out.write(buffer.getvalue())
+
+
+_BOX = re.compile(r"[│╭╮╰╯]")
+
+
+def one_line(box: str) -> str:
+    """tyro's error box as one sentence: its title, the lines of its first section and,
+    where it has one, its first "Perhaps you meant" suggestion."""
+    lines = [_BOX.sub("", line).strip() for line in box.splitlines()]
+    lines = [line for line in lines if line]
+    title = lines[0].strip("─- ") if lines else ""
+    sections, current = [], []
+    for line in lines[1:]:
+        if set(line) <= {"─", "-"}:
+            sections.append(current)
+            current = []
+        else:
+            current.append(line)
+    sections = [part for part in [*sections, current] if part]
+    first = " ".join(sections[0]) if sections and sections[0] else title
+    text = first if first.lower().startswith(title.lower()) else f"{title}: {first}"
+    for section in sections[1:]:
+        if section and section[0].startswith("Perhaps you meant") and len(section) > 1:
+            text += f" (did you mean {section[1].split()[0]}?)"
+            break
+    return " ".join(text.split())
 
 
 def _set_up_jax() -> None:
@@ -100,7 +179,7 @@ def _train(args: list[str]):
             config = load_preset_file(Path(file))
         except (FileNotFoundError, ValueError, TypeError, KeyError) as e:
             sys.exit(f"marlmpc train: --config {file}: {e.args[0] if e.args else e}")
-        return train_command({config.name: config})
+        return train_command({config.name: config}, required=True)
     wants_help = any(a in ("-h", "--help") for a in args)
     resumes = any(a.startswith("--resume") for a in args)
     names = preset_names()
@@ -122,7 +201,7 @@ def _train(args: list[str]):
                 "marlmpc train: name a preset (" + ", ".join(names) + "), --config or --resume"
             )
         sys.exit(f"marlmpc train: unknown preset {words[0]!r}; presets: " + ", ".join(names))
-    return train_command()
+    return train_command(required=not resumes)
 
 
 def _config_file(args: list[str]) -> str | None:

@@ -22,6 +22,7 @@ def commands() -> dict[str, Callable[..., object]]:
     of their own (``train_command``, ``bench_commands``)."""
     return {
         "quickstart": quickstart,
+        "policies": policies,
         "eval": evaluate,
         "sweep-mass": sweep_mass,
         "plot": plot,
@@ -50,6 +51,15 @@ def _task(fn: Callable[..., object], *args: object):
         sys.exit(f"marlmpc: {e.args[0] if isinstance(e, NoEvaluation) else e}")
     except ValueError as e:
         sys.exit(f"marlmpc: {e}")
+
+
+def _at_least(command: str, **values: tuple[float | None, float]) -> None:
+    """Exit naming the first option below its minimum ({name: (value, minimum)}; a None
+    value passes), before anything loads or compiles."""
+    for name, (value, minimum) in values.items():
+        if value is not None and value < minimum:
+            flag = "--" + name.replace("_", "-")
+            sys.exit(f"marlmpc {command}: {flag} must be at least {minimum:g}, got {value:g}")
 
 
 def _pin(cpu: str) -> None:
@@ -107,6 +117,7 @@ def evaluate(
     """
     from marlmpc.cli.tasks import run_eval
 
+    _at_least("eval", episodes=(episodes, 1), level=(level, 1), seed=(seed, 0), rows=(rows, 0))
     _pin(cpu)
     _, path, table = _task(run_eval, run, episodes, level, seed, randomize, out, rows, transfer)
     print(table)
@@ -134,6 +145,7 @@ def sweep_mass(
     """
     from marlmpc.cli.tasks import run_sweep, sweep_compare
 
+    _at_least("sweep-mass", episodes=(episodes, 1), seed=(seed, 0))
     _pin(cpu)
     if compare:
         if len(runs) != 2:
@@ -144,7 +156,10 @@ def sweep_mass(
         sys.exit(f"sweep-mass takes one run directory (or --compare A B), got {len(runs)}")
 
     def progress(cell: int, cells: int, seconds: float) -> None:
-        print(f"cell {cell}/{cells}  {seconds:.0f} s", flush=True)
+        # A terminal sees one line rewritten; a file gets only the summary line below.
+        if sys.stdout.isatty():
+            end = "\n" if cell == cells else ""
+            print(f"\rcell {cell}/{cells}  {seconds:.0f} s", end=end, flush=True)
 
     result, paths = _task(run_sweep, runs[0], episodes, seed, out, progress)
     print(f"{result['seconds']:.0f} s; wrote " + ", ".join(map(str, paths)))
@@ -168,6 +183,9 @@ def plot(
     """
     from marlmpc.cli.tasks import run_plots
 
+    if not runs:
+        sys.exit("marlmpc plot: name at least one run directory or shipped policy")
+    _at_least("plot", level=(level, 1))
     for path in _task(run_plots, list(runs), out, level, tuple(evals)):
         print(f"wrote {path}")
 
@@ -192,6 +210,7 @@ def trajectories(
     """
     from marlmpc.cli.tasks import run_trajectories
 
+    _at_least("trajectories", trials=(trials, 1), level=(level, 1), seed=(seed, 0))
     print(f"wrote {_task(run_trajectories, run, trials, level, seed, out, transfer)}")
 
 
@@ -266,8 +285,19 @@ def render(
         height: frame height in pixels.
         max_seconds: render only the first seconds of the episode.
     """
+    import warnings
+
     from marlmpc.cli.tasks import run_render
 
+    _at_least(
+        "render", level=(level, 1), seed=(seed, 0), every=(every, 1), width=(width, 16),
+        height=(height, 16),
+    )  # fmt: skip
+    if max_seconds is not None and max_seconds <= 0:
+        sys.exit(f"marlmpc render: --max-seconds must be positive, got {max_seconds:g}")
+    # The video encoder is a subprocess (imageio-ffmpeg) that execs at once: JAX's warning
+    # that a fork of a multithreaded process may deadlock does not apply to it.
+    warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
     video, still, frames = _task(
         run_render, run, out, level, seed, every, width, height, max_seconds
     )
@@ -292,8 +322,32 @@ def report(
     """
     from marlmpc.cli.tasks import run_report
 
+    if not runs:
+        sys.exit("marlmpc report: name at least one run directory or shipped policy")
+    _at_least("report", episodes=(episodes, 1), seed=(seed, 0), repeats=(repeats, 1))
     md, page = _task(run_report, list(runs), out, episodes, seed, repeats)
     print(f"wrote {md} and {page}")
+
+
+def policies() -> None:
+    """List the shipped policies: task, actors, level and quoted rates (load one by name)."""
+    from marlmpc.api import list_policies
+
+    rows = list_policies()
+    words = {"landing_rate": "landed", "landing_rate_transfer": "transfer",
+             "evader_win_rate": "evaders win"}  # fmt: skip
+    quoted = [
+        ", ".join(f"{words.get(k, k)} {v:.1%}" for k, v in r.get("quoted", {}).items())
+        for r in rows
+    ]
+    width, wide = max(len(r["name"]) for r in rows), max(map(len, quoted))
+    print(f"{'policy':<{width}}  {'task':<15}  level  {'quoted (deterministic)':<{wide}}  actors")
+    for r, q in zip(rows, quoted, strict=True):
+        print(
+            f"{r['name']:<{width}}  {r.get('task', '?'):<15}  {r.get('level', '?'):>5}"
+            f"  {q:<{wide}}  {r.get('actors', '')}"
+        )
+    print("\nmarlmpc eval NAME, marlmpc.load_policy(NAME); cards: docs/policies/NAME.md")
 
 
 def quickstart(
@@ -314,12 +368,16 @@ def quickstart(
     """
     from marlmpc.cli.training import quickstart_command
 
+    if not minutes > 0:
+        sys.exit(f"marlmpc quickstart: --minutes must be positive, got {minutes:g}")
     sys.exit(quickstart_command(runs, minutes, _placement(cpu), devices))
 
 
-def train_command(configs: dict | None = None) -> Callable[..., None]:
+def train_command(configs: dict | None = None, required: bool = True) -> Callable[..., None]:
     """``train``, whose first argument picks a preset (one subcommand each): the shipped
-    presets, or ``configs`` {name: TrainConfig} (``--config FILE.yaml``: that file's)."""
+    presets, or ``configs`` {name: TrainConfig} (``--config FILE.yaml``: that file's).
+    ``required``: the preset must be named (its help then claims no default preset); with
+    ``--resume`` it is not, and the first one stands in, unused."""
     from typing import Annotated
 
     from marlmpc.mappo.config import TrainConfig
@@ -370,4 +428,6 @@ def train_command(configs: dict | None = None) -> Callable[..., None]:
         **train.__annotations__,
         "config": Annotated[presets, tyro.conf.arg(name="")],
     }
+    if required:
+        train.__defaults__ = train.__defaults__[1:]
     return train

@@ -11,12 +11,15 @@ from __future__ import annotations
 import json
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from marlmpc.envs.registry import task
 from marlmpc.resources import output_dir, resolve_run
+
+if TYPE_CHECKING:
+    from marlmpc.viz.figures import Figure
 
 
 def eval_dir(run_dir: Path) -> Path:
@@ -44,19 +47,33 @@ def run_eval(
     """Evaluate; write the JSON; return (report, path, Markdown table)."""
     run_dir = resolve_run(run_dir)
     from marlmpc.eval.evaluate import evaluate_run
-    from marlmpc.eval.outcomes import outcomes_for
 
     report, _ = evaluate_run(Path(run_dir), episodes, level, seed, randomize, transfer=transfer)
-    where = ", transfer world" if transfer else ""
-    title = f"{Path(run_dir).name}, level {report['level']}, seed {seed}{where}"
+    text = eval_text(report, Path(run_dir).name, rows)
+    name = f"eval_level{report['level']}_seed{seed}{'_transfer' if transfer else ''}.json"
+    path = write_json(report, Path(out) if out else eval_dir(run_dir) / name)
+    return report, path, text
+
+
+def eval_text(report: dict, run_name: str, rows: int = 5) -> str:
+    """An evaluation report as Markdown: the task's table (``rows`` per-episode rows at
+    most) titled with ``run_name``, level, seed and world, then the MPC solves' line."""
+    from marlmpc.eval.outcomes import outcomes_for
+
+    where = ", transfer world" if report.get("transfer") else ""
+    title = f"{run_name}, level {report['level']}, seed {report['seed']}{where}"
     text = outcomes_for(report["env"]).format_table(title, report["table"], rows)
     if "mpc" in report:
         text += "\n\n" + solver_line(report["mpc"])
-    name = f"eval_level{report['level']}_seed{seed}{'_transfer' if transfer else ''}.json"
-    path = Path(out) if out else eval_dir(run_dir) / name
+    return text
+
+
+def write_json(record: Any, path: Path) -> Path:
+    """Write ``record`` as indented JSON to ``path``, creating folders; returns the path."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(report, indent=2))
-    return report, path, text
+    path.write_text(json.dumps(record, indent=2))
+    return path
 
 
 def solver_line(mpc: dict) -> str:
@@ -287,31 +304,58 @@ def run_trajectories(
     transfer: bool = False,
 ) -> Path:
     """Figure 5 (pursuit-evasion, first trial) or Figure 9 (landing, ``trials`` trials;
-    ``transfer``: in the transfer trials' perturbed world)."""
+    ``transfer``: in the transfer trials' perturbed world), titled with the outcome of each
+    episode drawn."""
     run_dir = resolve_run(run_dir)
     from marlmpc.eval.evaluate import evaluate_run
-    from marlmpc.eval.outcomes import outcomes_for
     from marlmpc.viz.figures import save
-    from marlmpc.viz.trajectories import episode_figure, trials_figure
 
     if trials < 1:
         raise ValueError(f"trials must be positive, got {trials}")
     report, res = evaluate_run(Path(run_dir), trials, level, seed, trace=True, transfer=transfer)
-    found = outcomes_for(report["env"])
-    where = ", transfer" if transfer else ""
-    if found.figure == "episode":
-        fig = episode_figure(res.trace, res.in_episode, found.body_names, 0)
-    else:
-        fig = trials_figure(
-            res.trace,
-            res.in_episode,
-            res.finals["success"],
-            trials,
-            f"{Path(run_dir).name}, level {report['level']}{where}",
-            found.body_names,
-        )
+    fig = trajectory_figure(report, res, trials, Path(run_dir).name)
     name = f"trajectories_{report['env']}{'_transfer' if transfer else ''}.png"
     return save(fig, Path(out) if out else eval_dir(run_dir) / name)
+
+
+def drawn_episodes(env_name: str, trials: int, episodes: int) -> int:
+    """How many of ``episodes`` evaluated episodes the task's trajectory figure draws when
+    asked for ``trials``: one for the "episode" figure (Figure 5), else up to ``trials``."""
+    from marlmpc.eval.outcomes import outcomes_for
+
+    return 1 if outcomes_for(env_name).figure == "episode" else min(trials, episodes)
+
+
+def trajectory_figure(report: dict, results: Any, trials: int, run_name: str) -> Figure:
+    """The task's trajectory figure of a traced evaluation (``evaluate_run(...,
+    trace=True)``: its report and results): Figure 5 of its first episode or Figure 9 of
+    its first ``trials``, headed by ``run_name``, the level, the transfer world if it was
+    one, and each drawn episode's outcome in words (``report["per_episode"]``)."""
+    from marlmpc.eval.outcomes import outcomes_for
+    from marlmpc.viz.trajectories import episode_figure, trials_figure
+
+    found = outcomes_for(report["env"])
+    where = ", transfer" if report.get("transfer") else ""
+    head = f"{run_name}, level {report['level']}{where}"
+    described = [row["description"] for row in report.get("per_episode", ())]
+    if found.figure == "episode":
+        what = f"episode 1: {described[0]}" if described else "episode 1"
+        return episode_figure(
+            results.trace, results.in_episode, found.body_names, 0, title=f"{head}\n{what}"
+        )
+    return trials_figure(
+        results.trace,
+        results.in_episode,
+        results.finals["success"],
+        trials,
+        head,
+        found.body_names,
+        described,
+    )
+
+
+REPORT_TRIALS = 5
+"""Most episodes a report's trajectory figure draws (of those its table evaluated)."""
 
 
 def run_bench_inference(
@@ -382,7 +426,9 @@ def run_report(
     """One report of the runs: training curves, evaluation tables, trajectories, mass
     sweeps found in ``RUN/eval`` (and their comparison for two pursuit runs), Table 4."""
     run_dirs = [resolve_run(r) for r in run_dirs]
+    from marlmpc.eval.evaluate import evaluate_run
     from marlmpc.mappo.run import load_run_config
+    from marlmpc.viz.figures import save
     from marlmpc.viz.report import Block, write_report
 
     out_dir = Path(out_dir)
@@ -402,10 +448,17 @@ def run_report(
     for run in run_dirs:
         name = Path(run).name
         blocks.append(Block("h2", f"Run {name}"))
-        _, _, table = run_eval(run, episodes, None, seed, False, out_dir / f"{name}_eval.json")
-        blocks.append(Block("md", table))
-        traj = run_trajectories(run, 5, None, seed, out_dir / f"{name}_trajectories.png")
-        blocks.append(Block("img", str(traj), f"{name}: trajectories"))
+        # One traced evaluation gives the table and the figure: the figure draws episodes
+        # of the table (its first ones), not of another draw.
+        report, res = evaluate_run(Path(run), episodes, None, seed, trace=True)
+        write_json(report, out_dir / f"{name}_eval.json")
+        blocks.append(Block("md", eval_text(report, name)))
+        drawn = drawn_episodes(report["env"], REPORT_TRIALS, episodes)
+        traj = save(
+            trajectory_figure(report, res, drawn, name), out_dir / f"{name}_trajectories.png"
+        )
+        which = "episode 1" if drawn == 1 else f"episodes 1-{drawn}"
+        blocks.append(Block("img", str(traj), f"{name}: trajectories of {which} of {episodes}"))
         sweep = eval_dir(run) / "mass_sweep.png"
         if sweep.exists():
             copy = out_dir / f"{name}_mass_sweep.png"  # the report folder stays self-contained

@@ -41,53 +41,94 @@ LIN_ERR_STREAK = 5
 
 
 class ProgressBar:
-    """Rich progress bar fed by ``progress_fn``: steps, world-steps/s, success rate, level;
-    it prints a warning line when the linearized update's error stays above ``LIN_ERR_WARN``."""
+    """Training progress fed by ``progress_fn``: steps, world-steps/s, success rate, level.
 
-    def __init__(self, config: TrainConfig, start_step: int = 0):
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-        )
+    On a terminal a rich progress bar; sent to a file (or a pipe), one plain line when the
+    first iteration is done and then one every ``every_s`` seconds and at the end, so a log
+    holds whole lines. It prints a warning line when the linearized update's error stays
+    above ``LIN_ERR_WARN``, with ``hint`` (what to change, in the command's own terms) if
+    given.
+    """
 
-        self.progress = Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TextColumn("{task.fields[stats]}"),
-        )
-        self.warned, self.streak = False, 0
-        total = config.iterations * config.world_steps_per_iteration
-        self.task = self.progress.add_task(
-            config.name, total=total, completed=start_step, stats="compiling..."
-        )
+    def __init__(
+        self,
+        config: TrainConfig,
+        start_step: int = 0,
+        hint: str | None = "consider --ppo.mpc-update resolve",
+        every_s: float = 60.0,
+        terminal: bool | None = None,
+    ):
+        self.name, self.hint, self.every_s = config.name, hint, every_s
+        self.total = config.iterations * config.world_steps_per_iteration
+        self.terminal = sys.stdout.isatty() if terminal is None else terminal
+        self.warned, self.streak, self.last = False, 0, None
+        self.progress = None
+        if self.terminal:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+            )
+
+            self.progress = Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TextColumn("{task.fields[stats]}"),
+            )
+            self.task = self.progress.add_task(
+                config.name, total=self.total, completed=start_step, stats="compiling..."
+            )
+        else:
+            print(f"{config.name}: compiling, then training from {start_step:,} world-steps")
+        self.printed_at, self.row = None, None
 
     def __enter__(self) -> ProgressBar:
-        self.progress.__enter__()
+        if self.progress is not None:
+            self.progress.__enter__()
         return self
 
     def __exit__(self, *exc) -> None:
-        self.progress.__exit__(*exc)
+        if self.progress is not None:
+            self.progress.__exit__(*exc)
+        elif self.row is not None and self.printed_at != self.last:
+            self._line(self.last, self.row)
 
-    def __call__(self, step: int, row: dict[str, float]) -> None:
-        stats = (
+    def _stats(self, row: dict[str, float]) -> str:
+        return (
             f"{row['world_steps_per_s']:,.0f} steps/s  success {row['success_rate']:.2f}"
             f"  level {row['level']:.0f}  return {row['episode_return']:.1f}"
         )
-        self.progress.update(self.task, completed=step, stats=stats)
+
+    def _line(self, step: int, row: dict[str, float]) -> None:
+        print(f"{self.name}: {step:,}/{self.total:,} world-steps  {self._stats(row)}", flush=True)
+        self.printed_at, self.clock = step, time.monotonic()
+
+    def _say(self, text: str) -> None:
+        if self.progress is not None:
+            self.progress.console.print(text)
+        else:
+            print(text, flush=True)
+
+    def __call__(self, step: int, row: dict[str, float]) -> None:
+        self.last, self.row = step, row
+        if self.progress is not None:
+            self.progress.update(self.task, completed=step, stats=self._stats(row))
+        elif self.printed_at is None or time.monotonic() - self.clock >= self.every_s:
+            self._line(step, row)
         err = row.get("lin_err_rms", 0.0)
         self.streak = self.streak + 1 if err > LIN_ERR_WARN else 0
         if self.streak >= LIN_ERR_STREAK and not self.warned:
             self.warned = True
-            self.progress.console.print(
+            advice = f": {self.hint}" if self.hint else ""
+            self._say(
                 f"warning: at {step:,} world-steps the linearized MPC update has been off by"
                 f" more than {LIN_ERR_WARN:g} policy std (RMS, now {err:.2f}) for"
-                f" {self.streak} iterations; its PPO ratios no longer describe the policy:"
-                " consider --ppo.mpc-update resolve"
+                f" {self.streak} iterations; its PPO ratios no longer describe the"
+                f" policy{advice}"
             )
 
 
@@ -105,6 +146,8 @@ def train_command(
         from marlmpc.mappo.presets import preset_names
 
         sys.exit("marlmpc train: name a preset (" + ", ".join(preset_names()) + ") or --resume")
+    import warnings
+
     from marlmpc.mappo import checkpoint, run
 
     if resume is not None:
@@ -112,10 +155,17 @@ def train_command(
         if not checkpoint.exists(run_dir):
             where = run_dir / checkpoint.CHECKPOINT
             sys.exit(f"marlmpc train: cannot resume {run_dir}: no checkpoint ({where} is missing)")
-        config = run.load_run_config(run_dir)
+        try:
+            config = run.load_run_config(run_dir)
+            with warnings.catch_warnings():  # the run itself says so when it falls back
+                warnings.simplefilter("ignore", checkpoint.CheckpointFallback)
+                checkpoint.read(run_dir)  # a broken checkpoint fails before any compile
+        except (FileNotFoundError, ValueError, TypeError, KeyError) as err:
+            sys.exit(f"marlmpc train: cannot resume {run_dir}: {err.args[0] if err.args else err}")
         start = _checkpoint_step(run_dir / checkpoint.META)
         chosen = _devices(devices, config, placement)
     else:
+        _exit_on_problems(config)
         chosen = _devices(devices, config, placement)  # before the run directory is made
         try:
             run_dir = run.prepare_run_dir(config, runs, force=force)
@@ -142,6 +192,16 @@ def train_command(
         return getattr(err, "exit_code", 128 + signal.SIGINT)
     print(f"finished ({result.stopped}) after {int(result.state.iteration)} iterations: {run_dir}")
     return 0
+
+
+def _exit_on_problems(config: TrainConfig) -> None:
+    """Exit naming the first setting out of range as its option (``--ppo.n-worlds``)."""
+    from marlmpc.mappo.config import problems
+
+    found = problems(config)
+    if found:
+        path, what = found[0]
+        sys.exit(f"marlmpc train: --{path.replace('_', '-')} {what}")
 
 
 def _checkpoint_step(meta: Path) -> int:
@@ -178,6 +238,7 @@ def quickstart_command(
     from marlmpc.mappo.evaluate import evaluate
     from marlmpc.mappo.presets import load_preset
     from marlmpc.mappo.run import read_metrics
+    from marlmpc.mappo.trainer import MAPPO
     from marlmpc.viz.curves import training_curve_figure
     from marlmpc.viz.figures import save
 
@@ -186,31 +247,45 @@ def quickstart_command(
     run_dir = run.prepare_run_dir(config, runs, force=True)
     print(f"quickstart: MPC actors (drone + rover) on landing level 1 for {minutes:g} min")
     tic = time.perf_counter()
+    algo = MAPPO(run.make_env(config), config, placement, chosen)
+    # Every world finishes its first episode within the env's time limit (plus one chunk).
+    episode_steps = algo.env.cfg.max_steps
+    eval_key = jax.random.key(config.seed + 1)
+
+    def evaluation(state) -> dict[str, float]:
+        return evaluate(algo, state, eval_key, max_steps=episode_steps + 64)
+
+    # The untrained actors on the same episodes: the figure's and the summary's baseline
+    # (run_training starts from the same initial state, drawn from the same seed).
+    before = evaluation(algo.init(jax.random.key(config.seed)))
     sized = dataclasses.replace(config, total_world_steps=_steps_guess(config))
     try:
-        with ProgressBar(sized) as bar:
+        # The quickstart's settings were measured with the linearized update (its learning
+        # as re-solving's), and it takes no --ppo options: a warning names no flag.
+        with ProgressBar(sized, hint=None) as bar:
             result = run.run_training(
-                config, run_dir, progress_fn=bar, placement=placement, devices=chosen
+                config, run_dir, progress_fn=bar, placement=placement, algo=algo
             )
     except KeyboardInterrupt as err:
         how = str(err) if isinstance(err, run.Stopped) else "interrupted"
         print(f"{how}: the quickstart's checkpoint is in {run_dir}")
         return getattr(err, "exit_code", 128 + signal.SIGINT)
     print(f"trained {int(result.state.iteration)} iterations in {time.perf_counter() - tic:.0f} s")
-    # Every world finishes its first episode within the env's time limit (plus one chunk).
-    episode_steps = result.algo.env.cfg.max_steps
-    scores = evaluate(
-        result.algo, result.state, jax.random.key(config.seed + 1), max_steps=episode_steps + 64
-    )
+    scores = {**evaluation(result.state), "untrained": before}
     (run_dir / "evaluation.json").write_text(json.dumps(scores, indent=2))
-    figure = save(
-        training_curve_figure(read_metrics(run_dir), run_dir.name), run_dir / "training_curve.png"
+    curve = training_curve_figure(
+        read_metrics(run_dir),
+        run_dir.name,
+        untrained_rate=before["success_rate"],
+        final_rate=scores["success_rate"],
     )
+    figure = save(curve, run_dir / "training_curve.png")
     first, last = training_success_rates(run_dir / run.METRICS)
     print(
         f"landing rate {scores['success_rate']:.1%} over {scores['episodes']:.0f} evaluation"
-        f" episodes (deterministic actions); while training (sampled actions) {first:.1%} in"
-        f" the first and {last:.1%} in the last {WINDOW} iterations"
+        f" episodes (deterministic actions; untrained {before['success_rate']:.1%}); while"
+        f" training (sampled actions) {first:.1%} in the first and {last:.1%} in the last"
+        f" {WINDOW} iterations"
     )
     print(f"metrics:        {run_dir / run.METRICS}  (TensorBoard: {run_dir / 'tb'})")
     print(f"training curve: {figure}")

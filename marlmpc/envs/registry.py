@@ -46,6 +46,10 @@ class TaskOutcomes:
             transfer world (``world`` True for the default errors, or a config of them);
             None: the task defines none.
         mass_sweep: the env has the evader-mass sweep (``marlmpc.eval.sweep``).
+        episodes: ``episodes(sums, finals) -> list[dict]``: one JSON-ready row per evaluated
+            episode (numpy (W,) inputs), with at least ``episode`` (1-based), ``outcome``,
+            ``length`` (steps) and ``description`` (the outcome in words, for figure
+            titles); None: the evaluation keeps only the table.
     """
 
     success_label: str
@@ -59,6 +63,7 @@ class TaskOutcomes:
     figure: Literal["episode", "trials"]
     transfer: Callable[[Any, Any], Any] | None = None
     mass_sweep: bool = False
+    episodes: Callable[[dict, dict], list[dict]] | None = None
 
     @property
     def success_key(self) -> str:

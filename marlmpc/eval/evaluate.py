@@ -63,6 +63,14 @@ def outcome_table(env_name: str, results: EpisodeResults) -> dict[str, Any]:
     return outcomes_for(env_name).table(results.sums, results.finals)
 
 
+def episode_outcomes(env_name: str, results: EpisodeResults) -> list[dict[str, Any]] | None:
+    """One row per evaluated episode (the task's ``TaskOutcomes.episodes``: index, outcome,
+    length, return, task figures such as the landing's touchdown error), or None for a task
+    without per-episode rows."""
+    rows = outcomes_for(env_name).episodes
+    return None if rows is None else rows(results.sums, results.finals)
+
+
 def evaluate_run(
     run: LoadedRun | Path,
     episodes: int = 100,
@@ -80,7 +88,8 @@ def evaluate_run(
 
     Returns:
         (report, results): a JSON-ready dict {run, env, level, episodes, seed, randomize,
-        table} and the raw per-episode results.
+        transfer, world_steps, table, per_episode (``episode_outcomes``; absent for a task
+        without per-episode rows), mpc (with MPC actors)} and the raw per-episode results.
     """
     if episodes < 1:
         raise ValueError(f"episodes must be positive, got {episodes}")
@@ -113,6 +122,9 @@ def evaluate_run(
         "world_steps": run.meta.get("world_steps"),
         "table": outcome_table(run.config.env, results),
     }
+    per_episode = episode_outcomes(run.config.env, results)
+    if per_episode is not None:
+        report["per_episode"] = per_episode
     report.update(solver_report(results.sums))
     return report, results
 

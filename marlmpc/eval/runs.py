@@ -16,6 +16,7 @@ from marlmpc.mappo import checkpoint
 from marlmpc.mappo.config import TrainConfig
 from marlmpc.mappo.learners import Learners
 from marlmpc.mappo.run import CONFIG, load_run_config, make_env
+from marlmpc.resources import is_shipped
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,11 @@ class LoadedRun:
 
     @property
     def name(self) -> str:
+        """What tables call the run: a shipped policy by its shipped name (its folder, the
+        name users pass; its config keeps the name it trained under), another run by its
+        config's name, else its folder's."""
+        if is_shipped(self.run_dir):
+            return self.run_dir.name
         return self.config.name or self.run_dir.name
 
 

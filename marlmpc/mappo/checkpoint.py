@@ -29,12 +29,15 @@ import hashlib
 import json
 import os
 import warnings
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import jax
 import numpy as np
+
+from marlmpc.errors import MarlmpcError
 
 CHECKPOINT = "checkpoint.npz"
 META = "checkpoint.json"
@@ -43,7 +46,7 @@ PREVIOUS_META = "checkpoint.prev.json"
 _META_ENTRY = "__meta__"
 
 
-class CheckpointError(ValueError):
+class CheckpointError(MarlmpcError, ValueError):
     """No usable checkpoint: the message names the file(s) and what is wrong with them."""
 
 
@@ -133,10 +136,17 @@ def _intact(path: Path) -> bool:
 
 
 def _read_file(path: Path) -> Saved:
-    """Every leaf and the metadata of one checkpoint file; CheckpointError if not intact."""
+    """Every leaf and the metadata of one checkpoint file; CheckpointError if not intact
+    (a file that is no ``.npz`` archive at all is named as not a marlmpc checkpoint)."""
+    if not zipfile.is_zipfile(path):
+        raise CheckpointError(f"{path} is not a marlmpc checkpoint (not an .npz archive)")
     try:
         with open(path, "rb") as file, np.load(file, allow_pickle=False) as data:
             names = set(data.files)
+            if _META_ENTRY not in names and not any(n.startswith("leaf_") for n in names):
+                raise CheckpointError(
+                    f"{path} is not a marlmpc checkpoint (an .npz archive without its entries)"
+                )
             if _META_ENTRY in names:
                 meta = json.loads(bytes(data[_META_ENTRY]).decode())
             else:  # written before the metadata moved into the .npz

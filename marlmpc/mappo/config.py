@@ -258,3 +258,89 @@ def to_dict(config: Any) -> dict[str, Any]:
         return x
 
     return plain(dataclasses.asdict(config))
+
+
+# Ranges of the numeric settings, checked before anything compiles (``problems``):
+# field path -> (kind, lower bound, whether the bound itself is allowed).
+_RANGES: dict[str, tuple[str, float, bool]] = {
+    "level": ("int", 1, True),
+    "curriculum_block_world_steps": ("int", 1, True),
+    "total_world_steps": ("int", 1, True),
+    "max_minutes": ("float", 0, False),
+    "stop_level": ("int", 1, True),
+    "stop_world_steps": ("int", 1, True),
+    "checkpoint_every": ("int", 1, True),
+    "ppo.n_worlds": ("int", 1, True),
+    "ppo.rollout_length": ("int", 1, True),
+    "ppo.epochs": ("int", 1, True),
+    "ppo.minibatches": ("int", 1, True),
+    "ppo.gamma": ("float", 0, False),
+    "ppo.gae_lambda": ("float", 0, True),
+    "ppo.clip_eps": ("float", 0, False),
+    "ppo.value_clip_eps": ("float", 0, False),
+    "ppo.entropy_coef": ("float", 0, True),
+    "ppo.value_coef": ("float", 0, True),
+    "ppo.max_grad_norm": ("float", 0, False),
+    "ppo.lr": ("float", 0, False),
+    "ppo.lr_end": ("float", 0, True),
+    "actor.mlp_action_history": ("int", 0, True),
+    "actor.mpc_horizon": ("int", 1, True),
+    "actor.mpc_dt": ("float", 0, False),
+    "actor.drone_mass": ("float", 0, False),
+    "actor.mpc_iterations": ("int", 1, True),
+    "actor.mpc_delay_steps": ("int", 0, True),
+    "actor.mpc_thrust_adaptation_s": ("float", 0, True),
+    "actor.mpc_constraint_penalty": ("float", 0, False),
+}
+_AT_MOST_ONE = ("ppo.gamma", "ppo.gae_lambda")
+
+
+def problems(config: TrainConfig) -> list[tuple[str, str]]:
+    """What is wrong with ``config``'s settings: (field path such as ``ppo.n_worlds``, what
+    is wrong, e.g. ``must be at least 1, got 0``), empty when it can be trained. Checks
+    ranges and types, layer widths and that the budget holds at least one iteration."""
+    found = []
+    for path, (kind, bound, inclusive) in _RANGES.items():
+        value = config
+        for part in path.split("."):
+            value = getattr(value, part)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            found.append((path, f"must be a number, got {value!r}"))
+        elif kind == "int" and int(value) != value:
+            found.append((path, f"must be an integer, got {value!r}"))
+        elif value < bound or (value == bound and not inclusive):
+            word = "at least" if inclusive else "greater than"
+            found.append((path, f"must be {word} {bound:g}, got {value:g}"))
+        elif path in _AT_MOST_ONE and value > 1:
+            found.append((path, f"must be at most 1, got {value:g}"))
+    for path, widths in (
+        ("actor.hidden", config.actor.hidden),
+        ("critic.hidden", config.critic.hidden),
+    ):
+        if not widths or any(
+            isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in widths
+        ):
+            found.append((path, f"must be one or more positive layer widths, got {list(widths)}"))
+    if not found:
+        per = config.world_steps_per_iteration
+        if config.total_world_steps < per:
+            found.append(
+                (
+                    "total_world_steps",
+                    f"must hold at least one iteration (ppo.n_worlds x ppo.rollout_length = {per}),"
+                    f" got {config.total_world_steps}",
+                )
+            )
+        if (per // config.ppo.minibatches) * config.ppo.minibatches != per:
+            found.append(
+                (
+                    "ppo.minibatches",
+                    f"must divide the rollout's {per} samples (ppo.n_worlds x ppo.rollout_length),"
+                    f" got {config.ppo.minibatches}",
+                )
+            )
+    if not config.name or "/" in config.name or config.name in (".", ".."):
+        found.append(("name", f"must be a folder name without '/', got {config.name!r}"))
+    return found

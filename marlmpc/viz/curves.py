@@ -1,6 +1,8 @@
 """Training curves from ``metrics.csv``: the paper's Figure 3 (mean total reward, success
-rate and curriculum level against environment steps, runs on shared axes) and Figure 7
-(success rate, smoothed and raw, with dashed lines where the curriculum advanced)."""
+rate and curriculum level against world-steps, runs on shared axes), Figure 7 (success
+rate, smoothed and raw, with dashed lines where the curriculum advanced) and the
+quickstart's one-glance figure. Step axes are in millions of world-steps (environment steps
+x worlds), the unit the README and the results pages quote."""
 
 from __future__ import annotations
 
@@ -26,6 +28,21 @@ def smooth(x: np.ndarray, window: int) -> np.ndarray:
     idx = np.arange(1, len(x) + 1)
     lo = np.maximum(idx - window, 0)
     return (c[idx] - c[lo]) / (idx - lo)
+
+
+STEPS_LABEL = "world-steps (M)"
+"""Label of every step axis: world-steps (environment steps x worlds) in millions."""
+
+
+def millions(steps: np.ndarray | float) -> np.ndarray:
+    """World-steps in millions (the unit of the step axes)."""
+    return np.asarray(steps, float) / 1e6
+
+
+def _steps_axis(ax, label: str = STEPS_LABEL) -> None:
+    """Label the x axis as world-steps (M), its ticks as plain numbers (no offset text)."""
+    ax.set_xlabel(label)
+    ax.ticklabel_format(axis="x", style="plain", useOffset=False)
 
 
 def _with_episodes(rows: Rows) -> Rows:
@@ -90,8 +107,8 @@ def training_curves_figure(
     runs: dict[str, Rows | list[Rows]], success_label: str = "success rate", window: int = 5
 ) -> Figure:
     """Figure 3: three stacked panels (mean total reward, success rate, curriculum level)
-    against environment (world) steps, one line per run; an entry that is a list of runs
-    (seeds) is drawn as their mean with the seeds' range as a band."""
+    against world-steps (M), one line per run; an entry that is a list of runs (seeds) is
+    drawn as their mean with the seeds' range as a band."""
     fig = new_figure(7.0, 7.5)
     axes = fig.subplots(3, 1, sharex=True)
     for i, (label, rows) in enumerate(runs.items()):
@@ -99,6 +116,7 @@ def training_curves_figure(
         if rows and isinstance(rows[0], list):
             for ax, name in zip(axes, ("episode_return", "success_rate", "level"), strict=True):
                 steps, mean, lo, hi = seed_band(rows, name, window)
+                steps = millions(steps)
                 seeds = f"{label} ({len(rows)} seeds)"
                 if name == "level":
                     ax.step(steps, mean, where="post", color=color, label=seeds)
@@ -108,13 +126,13 @@ def training_curves_figure(
                     ax.fill_between(steps, lo, hi, color=color, alpha=0.2, lw=0)
             continue
         done = _with_episodes(rows)
-        steps = column(done, "world_steps")
+        steps = millions(column(done, "world_steps"))
         axes[0].plot(
             steps, smooth(column(done, "episode_return"), window), color=color, label=label
         )
         axes[1].plot(steps, smooth(column(done, "success_rate"), window), color=color, label=label)
         axes[2].step(
-            column(rows, "world_steps"),
+            millions(column(rows, "world_steps")),
             level_after(rows),
             where="post",
             color=color,
@@ -124,7 +142,7 @@ def training_curves_figure(
     axes[1].set_ylabel(success_label)
     axes[1].set_ylim(-0.02, 1.02)
     axes[2].set_ylabel("curriculum level")
-    axes[2].set_xlabel("environment steps (steps x worlds)")
+    _steps_axis(axes[2])
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -134,27 +152,28 @@ def training_curves_figure(
 def success_levels_figure(
     runs: dict[str, Rows | list[Rows]], success_label: str = "landing rate", window: int = 10
 ) -> Figure:
-    """Figure 7: success rate per run, smoothed (solid) over the raw values (faint), with
-    dashed vertical lines at each run's level advances; a list of runs (seeds) is drawn as
-    the mean of their smoothed rates with the seeds' range as a band."""
+    """Figure 7: success rate per run against world-steps (M), smoothed (solid) over the raw
+    values (faint), with dashed vertical lines at each run's level advances; a list of runs
+    (seeds) is drawn as the mean of their smoothed rates with the seeds' range as a band."""
     fig = new_figure(7.0, 3.8)
     ax = fig.subplots()
     for i, (label, rows) in enumerate(runs.items()):
         color = f"C{i % 10}"
         if rows and isinstance(rows[0], list):
             steps, mean, lo, hi = seed_band(rows, "success_rate", window)
+            steps = millions(steps)
             ax.fill_between(steps, lo, hi, color=color, alpha=0.2, lw=0)
             ax.plot(steps, mean, color=color, lw=1.8, label=f"{label} ({len(rows)} seeds)")
             advances = np.concatenate([level_advances(r) for r in rows])
         else:
             done = _with_episodes(rows)
-            steps, rate = column(done, "world_steps"), column(done, "success_rate")
+            steps, rate = millions(column(done, "world_steps")), column(done, "success_rate")
             ax.plot(steps, rate, color=color, alpha=0.25, lw=0.8)
             ax.plot(steps, smooth(rate, window), color=color, lw=1.8, label=label)
             advances = level_advances(rows)
-        for x in advances:
+        for x in millions(advances):
             ax.axvline(x, color=color, ls="--", lw=0.9, alpha=0.7)
-    ax.set_xlabel("environment steps (steps x worlds)")
+    _steps_axis(ax)
     ax.set_ylabel(success_label)
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
@@ -162,20 +181,91 @@ def success_levels_figure(
     return fig
 
 
-def training_curve_figure(rows: Rows, name: str) -> Figure:
-    """The quickstart's figure: success rate and episode return against world-steps, raw
-    (iterations in which no episode ended are skipped: they carry no rate or return)."""
+def pooled_rate(rows: Rows, window: int) -> np.ndarray:
+    """(T,) success rate over the episodes completed in each trailing window of ``window``
+    iterations: each iteration's rate weighted by its ``episodes`` column (an iteration
+    that ended no episode weighs nothing; NaN where the whole window ended none)."""
+    rate = column(rows, "success_rate")
+    weight = column(rows, "episodes") if rows and "episodes" in rows[0] else np.ones(len(rows))
+    weight = np.where(np.isfinite(rate), weight, 0.0)
+    wins = np.cumsum(np.insert(np.where(weight > 0, rate * weight, 0.0), 0, 0.0))
+    total = np.cumsum(np.insert(weight, 0, 0.0))
+    idx = np.arange(1, len(rows) + 1)
+    lo = np.maximum(idx - max(window, 1), 0)
+    ended = total[idx] - total[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(ended > 0, (wins[idx] - wins[lo]) / ended, np.nan)
+
+
+def training_curve_figure(
+    rows: Rows,
+    name: str,
+    untrained_rate: float | None = None,
+    final_rate: float | None = None,
+    window: int = 10,
+) -> Figure:
+    """The quickstart's figure, learning at a glance: the success rate of the episodes
+    completed in each trailing window of ``window`` iterations (``pooled_rate``; each
+    iteration's own rate as faint points behind it) against world-steps (M), the curriculum
+    level on a secondary axis, and horizontal marks at ``untrained_rate`` and
+    ``final_rate`` (deterministic evaluations of the untrained and the trained policy, in
+    [0, 1]) when given; titled with the run's ``name``."""
+    steps = millions(column(rows, "world_steps"))
     done = _with_episodes(rows)
-    steps = column(done, "world_steps")
-    fig = new_figure(10.0, 3.8)
-    ax1, ax2 = fig.subplots(1, 2)
-    ax1.plot(steps, column(done, "success_rate"), marker=".")
-    ax1.set(xlabel="world-steps", ylabel="success rate (completed episodes)", ylim=(-0.02, 1.02))
-    ax2.plot(steps, column(done, "episode_return"), marker=".")
-    ax2.set(xlabel="world-steps", ylabel="mean episode return")
-    for ax in (ax1, ax2):
-        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
-    fig.suptitle(f"training curve: {name}")
+    fig = new_figure(8.0, 5.0)
+    ax = fig.subplots()
+    ax.plot(
+        millions(column(done, "world_steps")),
+        column(done, "success_rate"),
+        ls="none",
+        marker=".",
+        color="C0",
+        alpha=0.25,
+        label="per iteration (sampled actions)",
+    )
+    ax.plot(
+        steps,
+        pooled_rate(rows, window),
+        color="C0",
+        lw=2.0,
+        label=f"pooled over {window} iterations' completed episodes",
+    )
+    marks = (
+        (untrained_rate, "untrained policy, deterministic evaluation", "C3", ":"),
+        (final_rate, "trained, deterministic evaluation", "C2", "--"),
+    )
+    for rate, what, color, ls in marks:
+        if rate is None:
+            continue
+        percent = f"{100 * rate:.0f} %"
+        ax.axhline(rate, color=color, ls=ls, lw=1.4, label=f"{what}: {percent}")
+        ax.annotate(
+            percent,
+            (1.0, rate),
+            xycoords=("axes fraction", "data"),
+            xytext=(-4, 3),
+            textcoords="offset points",
+            ha="right",
+            va="bottom",
+            color=color,
+            fontsize=8,
+        )
+    ax.set_ylabel("success rate (completed episodes)")
+    ax.set_ylim(-0.02, 1.05)
+    _steps_axis(ax)
+    ax.grid(alpha=0.3)
+    levels = ax.twinx()
+    level = level_after(rows) if rows and "next_level" in rows[0] else column(rows, "level")
+    levels.step(steps, level, where="post", color="gray", lw=1.2, label="curriculum level")
+    levels.set_ylabel("curriculum level")
+    levels.set_ylim(0.5, max(float(np.max(level, initial=1.0)), 1.0) + 0.5)
+    levels.yaxis.get_major_locator().set_params(integer=True)
+    lines = ax.get_legend_handles_labels()
+    more = levels.get_legend_handles_labels()
+    fig.legend(
+        lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="outside lower center", ncol=2
+    )
+    ax.set_title(f"training curve: {name}")
     return fig
 
 
@@ -212,7 +302,7 @@ def level_figure(
     level: int,
     success_label: str = "success rate",
 ) -> Figure:
-    """One level's progress per run against the world-steps trained there: each curriculum
+    """One level's progress per run against the world-steps (M) trained there: each curriculum
     block's win rate (training, sampled actions; a line) and the deterministic evaluations
     of the run's checkpoints (markers). ``runs``: {label: (metrics rows, [(world-steps at
     the level, rate), ...])}; a run with neither at the level is left out."""
@@ -223,11 +313,13 @@ def level_figure(
         ends, rates = level_blocks(rows, level)
         if len(ends) == 0 and not evals:
             continue  # a run that has not trained at this level
-        ax.plot(ends, rates, color=color, lw=1.4, label=f"{label}: blocks (training)")
+        ax.plot(millions(ends), rates, color=color, lw=1.4, label=f"{label}: blocks (training)")
         if evals:
             x, y = zip(*sorted(evals), strict=True)
-            ax.plot(x, y, color=color, ls="--", marker="o", label=f"{label}: deterministic")
-    ax.set_xlabel(f"world-steps trained at level {level}")
+            ax.plot(
+                millions(x), y, color=color, ls="--", marker="o", label=f"{label}: deterministic"
+            )
+    _steps_axis(ax, f"world-steps trained at level {level} (M)")
     ax.set_ylabel(success_label)
     ax.set_title(f"level {level}")
     ax.grid(alpha=0.3)

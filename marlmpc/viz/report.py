@@ -39,7 +39,8 @@ def to_markdown(blocks: list[Block], base: Path) -> str:
 
 
 def to_html(blocks: list[Block], title: str) -> str:
-    """One HTML page; Markdown tables become <table>s, images are embedded."""
+    """One HTML page; Markdown tables become <table>s and bullet lists <ul>s, images are
+    embedded."""
     body = []
     for b in blocks:
         if b.kind in ("h1", "h2"):
@@ -89,9 +90,14 @@ def _inline(text: str) -> str:
     return "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
 
 
+LIST_MARKS = ("- ", "* ")
+"""Line starts of a Markdown bullet."""
+
+
 def _md_to_html(text: str) -> str:
-    """Markdown pipe tables to <table>; other lines to paragraphs."""
-    out, rows = [], []
+    """Markdown pipe tables to <table>, runs of bullet lines ("- ", "* ") to one <ul>;
+    other lines to paragraphs."""
+    out, rows, items = [], [], []
 
     def flush():
         if rows:
@@ -101,13 +107,23 @@ def _md_to_html(text: str) -> str:
             lines += ["<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>" for r in rest]
             out.append("<table>" + "".join(lines) + "</table>")
             rows.clear()
+        if items:
+            out.append("<ul>" + "".join(f"<li>{_inline(i)}</li>" for i in items) + "</ul>")
+            items.clear()
 
     for line in text.splitlines():
         s = line.strip()
         if s.startswith("|"):
+            if items:
+                flush()
             cells = [c.strip() for c in s.strip("|").split("|")]
             if not all(set(c) <= set("-: ") for c in cells):
                 rows.append(cells)
+            continue
+        if s.startswith(LIST_MARKS):
+            if rows:
+                flush()
+            items.append(s[2:].strip())
             continue
         flush()
         if s:

@@ -5,11 +5,18 @@ in the two styles a task can ask for (``TaskOutcomes.figure``).
 over time above a 3D plot of one episode. "trials" (Figure 9, landing): several episodes
 in 3D, the first body solid, the others dashed, an endpoint marker per episode (circle:
 success, cross: failure).
+
+Both are titled with what happened (each drawn episode's outcome in words, the
+``description`` of ``TaskOutcomes.episodes``) and carry a legend for every line style and
+marker they draw.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from matplotlib.lines import Line2D
 
 from marlmpc.viz.figures import Figure, new_figure
 
@@ -21,22 +28,32 @@ def episode_path(trace: np.ndarray, in_episode: np.ndarray, world: int) -> np.nd
     return trace[in_episode[:, world], world]
 
 
+def _marker(marker: str, label: str, face: str = "gray", size: float = 7.0) -> Line2D:
+    """A legend entry for a marker drawn without a line."""
+    return Line2D(
+        [], [], ls="none", marker=marker, color=face, markeredgecolor="black", ms=size, label=label
+    )
+
+
 def episode_figure(
     trace: np.ndarray,
     in_episode: np.ndarray,
     names: tuple[str, ...],
     world: int = 0,
     dt: float = 0.02,
+    title: str = "",
 ) -> Figure:
     """Figure 5: x, y, z against time (three panels) and the 3D paths of one episode;
-    ``names`` label the K bodies (the second half dashed: pursuit-evasion's pursuers)."""
+    ``names`` label the K bodies (the second half dashed: pursuit-evasion's pursuers),
+    ``dt`` is the step in s, ``title`` (the episode's outcome) heads the figure. The legend
+    names each body with its line style and the 3D panel's start (o) and end (x) markers."""
     path = episode_path(trace, in_episode, world)
     half = (len(names) + 1) // 2
     styles = [
         (name, COLORS[k % len(COLORS)], "-" if k < half else "--") for k, name in enumerate(names)
     ]
     t = np.arange(len(path)) * dt
-    fig = new_figure(10.0, 7.5)
+    fig = new_figure(10.0, 8.0)
     grid = fig.add_gridspec(2, 3, height_ratios=(1.0, 1.6))
     for axis, name in enumerate("xyz"):
         ax = fig.add_subplot(grid[0, axis])
@@ -45,8 +62,6 @@ def episode_figure(
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"{name} [m]")
         ax.grid(alpha=0.3)
-        if axis == 0:
-            ax.legend(fontsize=7)
     ax3 = fig.add_subplot(grid[1, :], projection="3d")
     for k, (label, color, ls) in enumerate(styles):
         ax3.plot(*path[:, k].T, color=color, label=label, ls=ls)
@@ -55,7 +70,22 @@ def episode_figure(
     ax3.set_xlabel("x [m]")
     ax3.set_ylabel("y [m]")
     ax3.set_zlabel("z [m]")
+    handles = [
+        Line2D([], [], color=color, ls=ls, lw=1.4, label=f"{label} ({_style_name(ls)})")
+        for label, color, ls in styles
+    ]
+    handles += [
+        Line2D([], [], ls="none", marker="o", color="gray", label="start (3D panel)"),
+        Line2D([], [], ls="none", marker="x", color="gray", label="end of the episode (3D panel)"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
     return fig
+
+
+def _style_name(ls: str) -> str:
+    return "solid" if ls == "-" else "dashed"
 
 
 def trials_figure(
@@ -65,15 +95,23 @@ def trials_figure(
     trials: int = 5,
     title: str = "",
     names: tuple[str, ...] = ("drone", "rover"),
+    outcomes: Sequence[str] = (),
 ) -> Figure:
-    """Figure 9: ``trials`` episodes in 3D; the first body of ``names`` solid, the others
-    dashed; ``success`` (W,) marks each episode's end."""
-    fig = new_figure(6.5, 5.5)
+    """Figure 9: the first ``trials`` episodes (at most W) in 3D; the first body of
+    ``names`` solid, the others dashed; ``success`` (W,) marks each episode's end (a
+    circle in the trial's colour, a black cross for a failure) and a label "T<i>" beside
+    it. ``outcomes`` (one per episode, in words) name each trial in the legend ("T3:
+    landed, touchdown error 0.02 m"); the title is ``title`` and which trials succeeded.
+    The legend also explains the line styles and the end markers."""
+    fig = new_figure(9.0, 5.5)
     ax = fig.add_subplot(projection="3d")
-    for w in range(min(trials, trace.shape[1])):
+    drawn = min(trials, trace.shape[1])
+    handles = []
+    for w in range(drawn):
         path = episode_path(trace, in_episode, w)
-        color = f"C{w}"
-        ax.plot(*path[:, 0].T, color=color, lw=1.5, label=f"T{w + 1} {names[0]}")
+        color = f"C{w % 10}"
+        label = f"T{w + 1}" + (f": {outcomes[w]}" if w < len(outcomes) else "")
+        handles += ax.plot(*path[:, 0].T, color=color, lw=1.5, label=label)
         for k in range(1, path.shape[1]):
             ax.plot(*path[:, k].T, color=color, lw=1.2, ls="--")
         end = path[-1, 0]
@@ -85,11 +123,19 @@ def trials_figure(
             s=40,
             edgecolors="black",
         )
+        ax.text(*end, f" T{w + 1}", color=color, fontsize=7)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    others = ", ".join(names[1:])
-    legend = f"{names[0]} (solid)" + (f", {others} (dashed)" if others else "")
-    ax.set_title(title or f"{legend}; o success, X failure", fontsize=9)
-    ax.legend(fontsize=7, loc="upper left")
+    handles.append(Line2D([], [], color="gray", lw=1.5, label=f"{names[0]} (solid)"))
+    if len(names) > 1:
+        others = ", ".join(names[1:])
+        label = f"{others} (dashed, its trial's colour)"
+        handles.append(Line2D([], [], color="gray", lw=1.2, ls="--", label=label))
+    handles.append(_marker("o", f"{names[0]}'s end: success"))
+    handles.append(_marker("X", f"{names[0]}'s end: failure", face="black"))
+    fig.legend(handles=handles, fontsize=7, loc="outside right upper")
+    ok = [f"T{w + 1}" for w in range(drawn) if success[w]]
+    summary = f"success in {len(ok)} of {drawn} trials" + (f" ({', '.join(ok)})" if ok else "")
+    ax.set_title(f"{title}: {summary}" if title else summary, fontsize=9)
     return fig

@@ -88,6 +88,12 @@ def test_eval_command_writes_the_table_json(run_dir, capsys):
     assert len(table["trials"]) == 4
     assert table["landed"] + table["crashed"] + table["out_of_bounds"] + table["timeout"] == 4
     assert "Success Rate:" in capsys.readouterr().out
+    # Beside the aggregate table, one row per episode (the same trials, in words too).
+    rows = report["per_episode"]
+    assert [r["episode"] for r in rows] == [1, 2, 3, 4]
+    assert [r["d"] for r in rows] == [t["d"] for t in table["trials"]]
+    assert all(r["length"] > 0 and r["description"] for r in rows)
+    assert all("drone_return" in r and "rover_return" in r for r in rows)
 
 
 def test_eval_transfer_runs_the_perturbed_world_and_says_so(run_dir, capsys):
@@ -153,7 +159,8 @@ def test_plot_level_draws_a_levels_blocks_and_the_runs_evaluations(tmp_path):
     assert steps_at_level(rows, 2, 160) == 32 and steps_at_level(rows, 2, 10) == 0
     fig = level_figure({"a": (rows, [(32.0, 0.9), (0.0, 0.7)]), "b": (rows[:4], [])}, 2)
     assert len(fig.axes[0].get_lines()) == 2  # a's blocks and evaluations; b never got there
-    np.testing.assert_array_equal(fig.axes[0].get_lines()[1].get_xdata(), [0.0, 32.0])
+    # The step axis is in millions of world-steps.
+    np.testing.assert_allclose(fig.axes[0].get_lines()[1].get_xdata(), [0.0, 32e-6])
 
     directory = run.prepare_run_dir(_config("lvl"), tmp_path / "runs")
     _write_metrics(directory, rows)
@@ -267,8 +274,9 @@ def test_render_command_renders_an_evaluation_episode(run_dir, capsys):
 
 
 @pytest.mark.slow
-def test_report_gathers_tables_and_embedded_figures(run_dir):
+def test_report_gathers_tables_and_embedded_figures(run_dir, monkeypatch):
     from marlmpc.cli.tasks import run_report
+    from marlmpc.viz import figures
     from marlmpc.viz.figures import save
 
     masses = [30.6, 32.6]
@@ -276,8 +284,21 @@ def test_report_gathers_tables_and_embedded_figures(run_dir):
         sweep_figure({"masses_g": masses, "win_rate": [[0.1, 0.2], [0.3, 0.4]]}),
         run_dir / "eval" / "mass_sweep.png",
     )
+    saved = {}
+
+    def keep(fig, path, *args, **kwargs):
+        saved[path.name] = fig
+        return save(fig, path, *args, **kwargs)
+
+    monkeypatch.setattr(figures, "save", keep)
     md, page = run_report([run_dir], run_dir / "report", episodes=4, seed=0, repeats=3)
+    # The trajectory figure draws the table's 4 episodes, each once.
+    lines = saved["tiny_trajectories.png"].axes[0].get_lines()
+    assert [ln.get_linestyle() for ln in lines].count("-") == 4
+    record = json.loads((run_dir / "report" / "tiny_eval.json").read_text())
+    assert len(record["per_episode"]) == 4
     text = md.read_text()
+    assert "tiny: trajectories of episodes 1-4 of 4" in text
     assert "## Training curves" in text and "Success Rate:" in text and "Inference Time" in text
     assert text.count("![") == 4  # two training-curve figures, trajectories, the sweep
     assert "](tiny_mass_sweep.png)" in text  # copied: the report folder is self-contained

@@ -19,11 +19,11 @@ def test_an_out_of_range_level_or_no_trials_is_one_line(capsys):
     assert _exit_message(capsys, ["eval", "landing_mlp_256x2", "--level", "9"]) == (
         "marlmpc: level must be in 1..6, got 9"
     )
-    assert "trials must be positive" in _exit_message(
-        capsys, ["trajectories", "landing_mlp_256x2", "--trials", "0"]
+    assert _exit_message(capsys, ["trajectories", "landing_mlp_256x2", "--trials", "0"]) == (
+        "marlmpc trajectories: --trials must be at least 1, got 0"
     )
-    assert "episodes must be positive" in _exit_message(
-        capsys, ["eval", "landing_mlp_256x2", "--episodes", "0"]
+    assert _exit_message(capsys, ["eval", "landing_mlp_256x2", "--episodes", "0"]) == (
+        "marlmpc eval: --episodes must be at least 1, got 0"
     )
 
 

@@ -13,7 +13,7 @@ from marlmpc.envs.landing.scripted import scripted_actions
 from marlmpc.envs.pursuit_evasion.outcomes import format_pursuit_table, pursuit_summary
 from marlmpc.envs.pursuit_evasion.rules import apply_death_rules, reward_terms
 from marlmpc.eval.episodes import Controller, constant_controller, episode_runner
-from marlmpc.eval.evaluate import outcome_table, run_episodes
+from marlmpc.eval.evaluate import episode_outcomes, outcome_table, run_episodes
 
 
 def test_hovering_evaders_are_all_captured_by_untangled_pursuers():
@@ -66,6 +66,12 @@ def test_scripted_landing_controller_lands_every_trial():
     np.testing.assert_allclose(d, [t["d"] for t in table["trials"]], atol=1e-5)
     assert max(d) <= float(LEVELS.landing_zone_radius[0])
     assert "(Success Rate: 4/4, 100%" in format_landing_table("scripted", table)
+    # Per trial: landed, with its touchdown error (the final pad offset) and returns.
+    rows = episode_outcomes("landing", res)
+    assert [r["outcome"] for r in rows] == ["landed"] * 4
+    assert [r["touchdown_error"] for r in rows] == [t["d"] for t in table["trials"]]
+    assert all(np.isfinite(r["drone_return"]) and np.isfinite(r["rover_return"]) for r in rows)
+    assert all(r["length"] <= env.cfg.max_steps for r in rows)
 
 
 def test_a_falling_drone_crashes_with_a_cause_in_every_trial():

@@ -4,7 +4,8 @@ Table 5), and the bodies that figures and videos draw (the task's ``TaskOutcomes
 
 Landed / crashed / out of bounds / timeout, the crashes by cause
 (``marlmpc.envs.landing.events.CRASH_CAUSES``) and the drone's offset from the pad centre
-at the end of the episode (Delta x, Delta y, d: mean and std).
+at the end of the episode (Delta x, Delta y, d: mean and std); per trial, its outcome in
+words (``landing_episodes``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ _LANDING_D = 22
 
 
 def landing_summary(env: Any, infos: dict) -> tuple[dict, dict]:
-    """Per-step (sums, finals) of the landing task: events and the final pad offset."""
+    """Per-step (sums, finals) of the landing task: events, the final pad offset and each
+    agent's episode return (``<agent>_return``)."""
     del env
     ev, final = infos["events"], infos["final_global_state"]
     finals = {
@@ -36,6 +38,7 @@ def landing_summary(env: Any, infos: dict) -> tuple[dict, dict]:
         "dy": final[:, _LANDING_DXY][:, 1],
         "d": final[:, _LANDING_D],
         "crash_causes": ev["crash_causes"],
+        **{f"{agent}_return": ret for agent, ret in infos["episode_return"].items()},
     }
     return {"rover_at_edge_steps": ev["rover_at_edge"].astype(jnp.int32)}, finals
 
@@ -58,13 +61,9 @@ def _spread(finals: dict, where: np.ndarray) -> dict[str, dict[str, float]] | No
     }
 
 
-def landing_table(sums: dict, finals: dict) -> dict[str, Any]:
-    """Landing rate, crashes by cause, pad offsets and per-trial rows (Table 5) from numpy
-    (W,) arrays. ``crash_causes`` counts each crash once, by its primary cause;
-    ``crash_criteria`` counts every cause a crash had (a crash can fail several);
-    ``sums`` (the rover's steps at the edge of its area) are not in the table."""
-    del sums
-    n = len(finals["landed"])
+def _results(finals: dict) -> tuple[np.ndarray, list[str | None]]:
+    """Each trial's Table 5 result ("Success", "Crash", "Out of bounds", "Timeout"), (W,),
+    and its crash's primary cause (None if it did not crash)."""
     result = np.where(
         finals["landed"],
         "Success",
@@ -77,6 +76,19 @@ def landing_table(sums: dict, finals: dict) -> dict[str, Any]:
     masks = np.asarray(finals["crash_causes"]).astype(int)
     crashed = np.asarray(finals["crashed"], bool)
     causes = [primary_cause(int(m)) if c else None for m, c in zip(masks, crashed, strict=True)]
+    return result, causes
+
+
+def landing_table(sums: dict, finals: dict) -> dict[str, Any]:
+    """Landing rate, crashes by cause, pad offsets and per-trial rows (Table 5) from numpy
+    (W,) arrays. ``crash_causes`` counts each crash once, by its primary cause;
+    ``crash_criteria`` counts every cause a crash had (a crash can fail several);
+    ``sums`` (the rover's steps at the edge of its area) are not in the table."""
+    del sums
+    n = len(finals["landed"])
+    result, causes = _results(finals)
+    masks = np.asarray(finals["crash_causes"]).astype(int)
+    crashed = np.asarray(finals["crashed"], bool)
     trials = [
         {
             "trial": i + 1,
@@ -108,6 +120,56 @@ def landing_table(sums: dict, finals: dict) -> dict[str, Any]:
         "offsets_landed": _spread(finals, landed_at),
         "trials": trials,
     }
+
+
+OUTCOME_NAMES = {
+    "Success": "landed",
+    "Crash": "crashed",
+    "Out of bounds": "out_of_bounds",
+    "Timeout": "timeout",
+}
+"""Per-episode outcome name of each Table 5 result."""
+
+
+def describe_trial(row: dict) -> str:
+    """A trial's outcome in words: "landed, touchdown error 0.02 m", "crashed (fast
+    descent), 0.31 m from the pad", "out of bounds", "timeout, 0.80 m from the pad"."""
+    outcome = row["outcome"]
+    if outcome == "landed":
+        return f"landed, touchdown error {row['d']:.2f} m"
+    if outcome == "out_of_bounds":
+        return "out of bounds"
+    cause = f" ({row['crash_cause'].replace('_', ' ')})" if row.get("crash_cause") else ""
+    return f"{outcome}{cause}, {row['d']:.2f} m from the pad"
+
+
+def landing_episodes(sums: dict, finals: dict) -> list[dict[str, Any]]:
+    """One JSON-ready row per trial (numpy (W,) inputs): ``episode`` (1-based, the table's
+    trial), ``outcome`` ("landed", "crashed", "out_of_bounds", "timeout"), ``crash_cause``
+    (primary) and ``crash_criteria`` (every cause) of a crash, ``length`` (steps), each
+    agent's ``<agent>_return``, the final pad offset ``dx``, ``dy``, ``d`` (m),
+    ``touchdown_error`` (m; d of a landed trial, else None) and ``description``
+    (``describe_trial``)."""
+    del sums
+    result, causes = _results(finals)
+    masks = np.asarray(finals["crash_causes"]).astype(int)
+    returns = sorted(k for k in finals if k.endswith("_return"))
+    rows = []
+    for i, (res, cause, mask) in enumerate(zip(result, causes, masks, strict=True)):
+        landed = bool(finals["landed"][i])
+        row: dict[str, Any] = {
+            "episode": i + 1,
+            "outcome": OUTCOME_NAMES[str(res)],
+            "crash_cause": cause,
+            "crash_criteria": [k for j, k in enumerate(CRASH_CAUSES) if cause and mask >> j & 1],
+            "length": int(finals["length"][i]),
+            **{k: float(finals[k][i]) for k in returns},
+            **{k: float(finals[k][i]) for k in ("dx", "dy", "d")},
+            "touchdown_error": float(finals["d"][i]) if landed else None,
+        }
+        row["description"] = describe_trial(row)
+        rows.append(row)
+    return rows
 
 
 def format_landing_table(title: str, table: dict, max_rows: int = 5) -> str:

@@ -28,6 +28,7 @@ OUTCOMES = TaskOutcomes(
     body_names=("drone", "rover"),
     figure="trials",
     transfer=transfer_world,
+    episodes=outcomes.landing_episodes,
 )
 
 register("landing", OUTCOMES)(landing_env)

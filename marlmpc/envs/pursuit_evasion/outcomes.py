@@ -5,7 +5,8 @@ Per first episode: evader win (and, of those, free wins: the pursuers spawned in
 collision distance and collided on the first step), pursuer win, timeout, and how many
 drones died of which cause. The env reports causes only through its Table 1 reward terms,
 each ``coefficient * events / n_pairs`` (an event is one drone, or one colliding pair); the
-counts are recovered exactly from them.
+counts are recovered exactly from them. ``pursuit_episodes`` gives the same per episode,
+with its outcome in words.
 """
 
 from __future__ import annotations
@@ -60,6 +61,52 @@ def pursuit_table(sums: dict, finals: dict) -> dict[str, float]:
     out["mean_length"] = float(np.mean(finals["length"]))
     out["mean_return"] = float(np.mean(finals["episode_return"]))
     return out
+
+
+OUTCOMES = ("evader_win", "pursuer_win", "timeout")
+"""Per-episode outcome names, in the order the flags are read."""
+
+
+def describe_episode(row: dict) -> str:
+    """An episode's outcome in words, with what happened in it: "evaders win (pursuers
+    collided)", "evaders win (pursuers collided at spawn)", "pursuers win (2 evaders
+    captured)", "timeout (nobody lost)"."""
+    outcome = {"evader_win": "evaders win", "pursuer_win": "pursuers win"}.get(
+        row["outcome"], row["outcome"]
+    )
+    plural = lambda n, word: f"{n} {word}{'s' if n != 1 else ''}"  # noqa: E731
+    events = []
+    if row["pursuer_collisions"]:
+        events.append("pursuers collided" + (" at spawn" if row["free_win"] else ""))
+    if row["captures"]:
+        events.append(f"{plural(row['captures'], 'evader')} captured")
+    if row["evader_collisions"]:
+        events.append("evaders collided")
+    if row["boundary"]:
+        events.append(f"{plural(row['boundary'], 'evader')} out of bounds")
+    return f"{outcome} ({', '.join(events) or 'nobody lost'})"
+
+
+def pursuit_episodes(sums: dict, finals: dict) -> list[dict[str, Any]]:
+    """One JSON-ready row per episode (numpy (W,) inputs): ``episode`` (1-based),
+    ``outcome`` (one of ``OUTCOMES``), ``free_win``, ``length`` (steps), ``return`` (the
+    evaders' shared episode return), the drones lost per cause (``captures``,
+    ``evader_collisions``, ``pursuer_collisions``: drones, ``boundary``) and
+    ``description`` (``describe_episode``)."""
+    rows = []
+    for i in range(len(finals["evader_win"])):
+        outcome = next((k for k in OUTCOMES[:2] if finals[k][i]), "timeout")
+        row: dict[str, Any] = {
+            "episode": i + 1,
+            "outcome": outcome,
+            "free_win": bool(finals["free_win"][i]),
+            "length": int(finals["length"][i]),
+            "return": float(finals["episode_return"][i]),
+            **{k: int(sums[k][i]) for k in _PE_CAUSES},
+        }
+        row["description"] = describe_episode(row)
+        rows.append(row)
+    return rows
 
 
 def format_pursuit_table(title: str, table: dict, max_rows: int = 0) -> str:

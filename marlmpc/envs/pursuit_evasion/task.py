@@ -15,6 +15,7 @@ OUTCOMES = TaskOutcomes(
     body_names=("evader 0", "evader 1", "pursuer 0", "pursuer 1"),
     figure="episode",
     mass_sweep=True,
+    episodes=outcomes.pursuit_episodes,
 )
 
 register("pursuit_evasion", OUTCOMES)(PursuitEvasionEnv)

@@ -1,4 +1,4 @@
-# Issue 34, item 5: the pursuit_evasion_mpc preset with the curriculum's randomization off
+# Pursuit-evasion results, item 5: the pursuit_evasion_mpc preset with the curriculum's randomization off
 # (no mass, inertia or disturbance draws at any level; Table 2's spawns and collision
 # radii unchanged). An ablation, not a paper setting: it tests whether the level's
 # physical draws, which cost the MPC evaders 7-10 points of their deterministic win rate

@@ -1,0 +1,12 @@
+# What `marlmpc policies` and `marlmpc.list_policies()` show of this policy; the quoted rates
+# are deterministic evaluations (marlmpc eval NAME --episodes 500 --level 10 --seed 1
+# [--transfer]), checked by tests/test_pretrained.py.
+task: pursuit_evasion
+actors: MPC evaders (shared policy), published settings
+level: 10
+world_steps: 100.01M
+quoted:
+  evader_win_rate: 0.866
+quoted_episodes: 500
+quoted_seed: 1
+card: docs/policies/pe_mpc_256x2.md

@@ -8,8 +8,9 @@ The baseline is ``jax.jit`` of the same actor call through the training code (le
 batch 1, warm start carried.
 
 Run: ``python benchmarks/deploy_latency.py RUN... [--calls 2000 --json OUT --breakdown]`` (a
-run directory or pretrained/<name>; the export is written to a temporary folder;
-``--breakdown`` also times the parts of each MPC actor's call, ``breakdown``).
+run directory, pretrained/<name> or a shipped policy's name; the export is written to a
+temporary folder; ``--breakdown`` also times the parts of each MPC actor's call,
+``breakdown``).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+from row import Row, compared
 
 from marlmpc.deploy.export import export_run
 from marlmpc.deploy.runtime import load
@@ -29,6 +31,7 @@ from marlmpc.eval.episodes import learned_controller
 from marlmpc.eval.runs import eval_env, load_run
 from marlmpc.mpc import solve as mpc_solve
 from marlmpc.policies import distributions
+from marlmpc.resources import resolve_run
 
 
 def recorded_inputs(run, steps: int):
@@ -133,6 +136,70 @@ def breakdown(run, group: str, inputs, calls: int) -> dict:
     return out
 
 
+def measure(path: str, calls: int, steps: int, with_breakdown: bool = False) -> list[dict]:
+    """One row per agent of run ``path``: median and p99 ms of the exported program and of
+    the jitted training code (``breakdown`` of MPC agents too, if asked); printed."""
+    run = load_run(resolve_run(path))
+    inputs = recorded_inputs(run, steps)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        policy = load(export_run(run, Path(tmp) / "artifact"))
+        for agent in policy.agents:
+            group = policy.group_of(agent)
+            base, cold = baseline_call(run, group)
+            t_base = timed(base, inputs[agent], cold, calls)
+            t_exp = timed(
+                lambda o, x, m, a=agent, p=policy: p.act(a, o, x, m),
+                inputs[agent],
+                policy.initial_memory(agent),
+                calls,
+            )
+            row = {
+                "run": path,
+                "agent": agent,
+                "actor": policy.card["groups"][group]["actor"]["kind"],
+                "calls": calls,
+                "exported_median_ms": 1e3 * float(np.median(t_exp)),
+                "exported_p99_ms": 1e3 * float(np.percentile(t_exp, 99)),
+                "jitted_median_ms": 1e3 * float(np.median(t_base)),
+                "jitted_p99_ms": 1e3 * float(np.percentile(t_base, 99)),
+            }
+            if with_breakdown and row["actor"] == "mpc":
+                row["breakdown"] = breakdown(run, group, inputs[agent], calls)
+                print(f"{path} {agent:9s} parts:", row["breakdown"], flush=True)
+            rows.append(row)
+            print(
+                f"{path} {agent:9s} {row['actor']}: exported median"
+                f" {row['exported_median_ms']:.3f} ms, p99 {row['exported_p99_ms']:.3f} ms;"
+                f" jitted (training code) median {row['jitted_median_ms']:.3f} ms, p99"
+                f" {row['jitted_p99_ms']:.3f} ms",
+                flush=True,
+            )
+    return rows
+
+
+SUITE_RUNS = ("landing_mpc_robust", "pe_mpc_256x2", "landing_mlp_256x2")
+"""The shipped policies the suite times (``docs/deploying.md``'s table)."""
+
+
+def rows(quick: bool = False) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): per agent of the shipped policies in
+    ``SUITE_RUNS`` (``--quick``: ``pe_mpc_256x2`` alone, 200 calls; else 2000), the exported
+    program's median and p99 against the jitted training code's."""
+    out = []
+    for name in SUITE_RUNS[1:2] if quick else SUITE_RUNS:
+        for r in measure(name, 200 if quick else 2000, 50 if quick else 200):
+            case = f"{name} {r['agent']} ({r['actor']}) batch 1"
+            for stat in ("median", "p99"):
+                jitted = r[f"jitted_{stat}_ms"]
+                out.append(Row("deploy_latency", f"{case} jitted {stat}", jitted, "ms"))
+                out.append(
+                    compared("deploy_latency", f"{case} exported {stat}",
+                             r[f"exported_{stat}_ms"], "ms", "the jitted training code", jitted)
+                )  # fmt: skip
+    return out
+
+
 def main() -> None:
     from train import write_json  # this folder's training benchmark
 
@@ -149,41 +216,7 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     for path in args.runs:
-        run = load_run(Path(path))
-        inputs = recorded_inputs(run, args.steps)
-        with tempfile.TemporaryDirectory() as tmp:
-            policy = load(export_run(run, Path(tmp) / "artifact"))
-            for agent in policy.agents:
-                group = policy.group_of(agent)
-                base, cold = baseline_call(run, group)
-                t_base = timed(base, inputs[agent], cold, args.calls)
-                t_exp = timed(
-                    lambda o, x, m, a=agent, p=policy: p.act(a, o, x, m),
-                    inputs[agent],
-                    policy.initial_memory(agent),
-                    args.calls,
-                )
-                row = {
-                    "run": path,
-                    "agent": agent,
-                    "actor": policy.card["groups"][group]["actor"]["kind"],
-                    "calls": args.calls,
-                    "exported_median_ms": 1e3 * float(np.median(t_exp)),
-                    "exported_p99_ms": 1e3 * float(np.percentile(t_exp, 99)),
-                    "jitted_median_ms": 1e3 * float(np.median(t_base)),
-                    "jitted_p99_ms": 1e3 * float(np.percentile(t_base, 99)),
-                }
-                if args.breakdown and row["actor"] == "mpc":
-                    row["breakdown"] = breakdown(run, group, inputs[agent], args.calls)
-                    print(f"{path} {agent:9s} parts:", row["breakdown"], flush=True)
-                rows.append(row)
-                print(
-                    f"{path} {agent:9s} {row['actor']}: exported median"
-                    f" {row['exported_median_ms']:.3f} ms, p99 {row['exported_p99_ms']:.3f} ms;"
-                    f" jitted (training code) median {row['jitted_median_ms']:.3f} ms, p99"
-                    f" {row['jitted_p99_ms']:.3f} ms",
-                    flush=True,
-                )
+        rows += measure(path, args.calls, args.steps, args.breakdown)
     write_json(args.json, rows)
 
 

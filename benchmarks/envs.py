@@ -6,7 +6,7 @@ control at the same frequencies, the same worlds and drones per world) in the sa
 a constant hover command. Both run in this process, so the printed ratio is meaningful even
 on a loaded machine (absolute numbers are not).
 
-    .venv/bin/python benchmarks/envs.py --worlds 128 --steps 200
+    python benchmarks/envs.py --worlds 128 --steps 200
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 from crazyflow.control import Control
 from crazyflow.sim import Sim
+from row import Row, compared
 
 from marlmpc.dynamics.quadrotor import DRONE, NOMINAL_MASS_KG
 from marlmpc.envs import make, registered
@@ -94,6 +95,36 @@ def bare_rollout(env: object, n_worlds: int, n_drones: int, steps: int) -> objec
     return lambda: fn(data)
 
 
+def measure(name: str, worlds: int, steps: int, repeats: int) -> dict:
+    """{env, drones, env_rate, bare_rate} (world-steps/s) of env ``name`` and its bare step."""
+    env_fn, env, n_drones = env_rollout(name, worlds, steps)
+    bare_fn = bare_rollout(env, worlds, n_drones, steps)
+    t_env, t_bare = best_times([env_fn, bare_fn], repeats)
+    return {
+        "env": name,
+        "drones": n_drones,
+        "env_rate": worlds * steps / t_env,
+        "bare_rate": worlds * steps / t_bare,
+    }
+
+
+def rows(quick: bool = False) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): every registered env's world-steps/s
+    against crazyflow's bare step (128 worlds x 200 steps, best of 5; ``--quick``: 32 worlds
+    x 50 steps, best of 2)."""
+    worlds, steps, repeats = (32, 50, 2) if quick else (128, 200, 5)
+    out = []
+    for name in registered():
+        r = measure(name, worlds, steps, repeats)
+        case = f"{name} ({r['drones']} drones) x {worlds} worlds"
+        out.append(Row("envs", f"{case}, bare crazyflow step", r["bare_rate"], "world-steps/s"))
+        out.append(
+            compared("envs", case, r["env_rate"], "world-steps/s", "crazyflow's bare step",
+                     r["bare_rate"])
+        )  # fmt: skip
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worlds", type=int, default=128, help="parallel worlds")
@@ -103,11 +134,9 @@ def main() -> None:
     args = parser.parse_args()
     print(f"{'env':<18}{'drones':>7}{'env w-steps/s':>16}{'bare w-steps/s':>16}{'bare/env':>10}")
     for name in args.envs or registered():
-        env_fn, env, n_drones = env_rollout(name, args.worlds, args.steps)
-        bare_fn = bare_rollout(env, args.worlds, n_drones, args.steps)
-        t_env, t_bare = best_times([env_fn, bare_fn], args.repeats)
-        rate, bare = args.worlds * args.steps / t_env, args.worlds * args.steps / t_bare
-        print(f"{name:<18}{n_drones:>7}{rate:>16,.0f}{bare:>16,.0f}{bare / rate:>10.2f}")
+        r = measure(name, args.worlds, args.steps, args.repeats)
+        rate, bare = r["env_rate"], r["bare_rate"]
+        print(f"{name:<18}{r['drones']:>7}{rate:>16,.0f}{bare:>16,.0f}{bare / rate:>10.2f}")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@ The workload is the MPC evaders' share of a pursuit-evasion rollout: ``--steps``
 the untrained ``pursuit_evasion_mpc`` actor (forward solve and sensitivities, as the
 linearized update's rollout does) on ``--worlds`` worlds x 2 evaders, as one ``lax.scan``.
 With two devices each device scans its half of the worlds with no communication (the
-best case for in-process data parallelism). Run: ``python benchmarks/host_cores.py``.
+best case for in-process data parallelism). Run: ``python benchmarks/host_cores.py [--worlds
+128 --steps 40 --repeats 3]``.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from jax.sharding import AxisType, Mesh, NamedSharding  # noqa: E402
 from jax.sharding import PartitionSpec as P  # noqa: E402
+from row import Row, compared  # noqa: E402
 
 
 def workload(worlds: int, steps: int):
@@ -55,17 +57,13 @@ def workload(worlds: int, steps: int):
     return scan, (params, obs, x0, warm)
 
 
-def main() -> None:
+def measure(worlds: int, steps: int, repeats: int) -> list[tuple[str, float]]:
+    """(layout, seconds per scan) of the three layouts, the first the baseline."""
     from train import timed  # this folder's training benchmark (the script's directory)
 
     from marlmpc import hostcpu
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--worlds", type=int, default=128)
-    ap.add_argument("--steps", type=int, default=40)
-    ap.add_argument("--repeats", type=int, default=3)
-    a = ap.parse_args()
-    scan, args = workload(a.worlds, a.steps)
+    scan, args = workload(worlds, steps)
     one = jax.jit(scan)
     mesh = Mesh(np.array(jax.devices()[:2]), ("worlds",), axis_types=(AxisType.Auto,))
     split = P("worlds")
@@ -78,11 +76,35 @@ def main() -> None:
     core = hostcpu.choose_core()
     rows = []
     hostcpu.set_affinity(ALL)
-    rows.append(("one device, every core", timed(one, *args, repeats=a.repeats)))
+    rows.append(("one device, every core", timed(one, *args, repeats=repeats)))
     hostcpu.set_affinity({core})
-    rows.append((f"one device, pinned to core {core}", timed(one, *args, repeats=a.repeats)))
+    rows.append((f"one device, pinned to core {core}", timed(one, *args, repeats=repeats)))
     hostcpu.set_affinity(ALL)
-    rows.append(("two devices (shard_map), every core", timed(two, *args2, repeats=a.repeats)))
+    rows.append(("two devices (shard_map), every core", timed(two, *args2, repeats=repeats)))
+    return rows
+
+
+def rows(quick: bool = False) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): each layout's seconds against one device on
+    every core (128 worlds x 40 steps, 3 repeats; ``--quick``: 64 x 10, 1)."""
+    worlds, steps, repeats = (64, 10, 1) if quick else (128, 40, 3)
+    (base_label, base), *others = measure(worlds, steps, repeats)
+    case = f"{steps} steps x {worlds} worlds x 2 evaders"
+    out = [Row("host_cores", f"{case}, {base_label}", base, "s")]
+    for label, s in others:
+        out.append(
+            compared("host_cores", f"{case}, {label}", s, "s", "one device on every core", base)
+        )
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--worlds", type=int, default=128)
+    ap.add_argument("--steps", type=int, default=40)
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args()
+    rows = measure(a.worlds, a.steps, a.repeats)
     base = rows[0][1]
     print(f"{a.steps} steps x {a.worlds} worlds x 2 evaders (MPC forward + sensitivities):")
     for label, t in rows:

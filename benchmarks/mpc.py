@@ -3,10 +3,10 @@
 For both models, batch 1 / 256 / 4096 (``--quick``: 1 and 256), float32 and float64:
 forward (solve, first control) and forward+backward (gradient of a scalar of u0 with
 respect to every cost field and x0) times, the MLP's at the same batch and dtype, their
-ratios and the JIT compile times. Run with ``python benchmarks/mpc.py`` or
-``marlmpc bench mpc``. ``--tail 16 32`` instead compares the forward solve with each
-``SolverSettings.tail`` against none (iterates and speed); ``--iteration`` times one
-interior-point iteration against its model evaluation.
+ratios and the JIT compile times. Run with ``python benchmarks/mpc.py`` or, in the suite,
+``python benchmarks/run.py --only mpc``. ``--tail 16 32`` instead compares the forward
+solve with each ``SolverSettings.tail`` against none (iterates and speed); ``--iteration``
+times one interior-point iteration against its model evaluation.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import time
 import jax
 import jax.numpy as jnp
 import numpy as np
+from row import Row, compared
 
 from marlmpc.dynamics import quadrotor
 from marlmpc.mpc import LSCost, quadrotor_ocp, rover_ocp, solve
@@ -208,6 +209,24 @@ def main(quick: bool = False, repeats: int = 20, clock: str = "wall") -> list[di
                     flush=True,
                 )
     return rows
+
+
+def rows(quick: bool = False, repeats: int = 20) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): per model, dtype and batch (``--quick``: 1
+    and 256; else also 4096), the forward and forward + backward times against the MLP's,
+    the MLP's own, and the compile times."""
+    out = []
+    for kind in ("rover", "quadrotor"):
+        for dtype in ("float32", "float64"):
+            for batch in (1, 256) if quick else (1, 256, 4096):
+                r = bench(kind, batch, dtype, repeats if batch < 4096 else max(3, repeats // 5))
+                case = f"{kind} N=2 batch {batch} {dtype}"
+                for program, key in (("forward", "fwd"), ("forward+backward", "fwdbwd")):
+                    mlp = r[f"mlp_{key}"]
+                    out.append(compared("mpc", f"{case} {program}", r[key], "ms", "the MLP", mlp))
+                    out.append(Row("mpc", f"{case} MLP {program}", mlp, "ms"))
+                    out.append(Row("mpc", f"{case} {program} compile", r[f"compile_{key}"], "s"))
+    return out
 
 
 if __name__ == "__main__":

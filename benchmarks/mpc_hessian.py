@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import mpc as bench_mpc
 import numpy as np
+from row import Row, compared
 
 from marlmpc.mpc import condense, solve
 from marlmpc.mpc.ocp import HESSIAN_MODES
@@ -85,6 +86,24 @@ def compare(kind: str, batch: int, repeats: int, modes: tuple[str, ...] = HESSIA
             b = jax.tree.leaves(values[mode, name])
             diff = max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(a, b, strict=True))
             out[f"{name}_{mode}_max_rel_diff"] = diff / scale
+    return out
+
+
+def rows(quick: bool = False) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): per model (``--quick``: the quadrotor) and
+    program, each mode's time against the first mode's, batch 256."""
+    out, first = [], HESSIAN_MODES[0]
+    for kind in ("quadrotor",) if quick else ("quadrotor", "rover"):
+        r = compare(kind, 256, 10 if quick else 30)
+        for name in ("hessian", "forward_sensitivity"):
+            base = r[f"{name}_{first}_ms"]
+            for mode in HESSIAN_MODES:
+                case = f"{kind} batch 256 {name} {mode}"
+                ms = r[f"{name}_{mode}_ms"]
+                if mode == first:
+                    out.append(Row("mpc_hessian", case, ms, "ms"))
+                else:
+                    out.append(compared("mpc_hessian", case, ms, "ms", f"the {first} mode", base))
     return out
 
 

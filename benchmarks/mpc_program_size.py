@@ -20,6 +20,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+from row import Row, compared
 
 from marlmpc.mpc import LSCost, quadrotor_ocp, rover_ocp, solve
 
@@ -57,36 +58,64 @@ def _measure(fn, args) -> dict:
     return {"ops": ops, "trace_s": traced, "compile_s": time.perf_counter() - tic}
 
 
+MAKERS = {
+    "quadrotor": lambda: _production_case(quadrotor_ocp),
+    "rover": lambda: _production_case(rover_ocp),
+    "rover_disk": _disk_case,
+}
+
+
+def measure_case(case: str) -> dict[str, dict]:
+    """{program: {ops, trace_s, compile_s}} of the forward solve and its Jacobian."""
+    ocp, problems, dtype = MAKERS[case]()
+
+    def u0(x0, *cost, ocp=ocp):
+        return solve(ocp, x0, LSCost(*cost)).u[..., 0, :]
+
+    with jax.enable_x64(dtype == jnp.float64):
+        xs = [jnp.asarray(a, dtype) for a in problems]
+        programs = {
+            "forward": jax.vmap(u0),
+            "jacobian": jax.vmap(jax.jacrev(u0, argnums=(0, 1, 2, 3, 4))),
+        }
+        return {name: _measure(fn, xs) for name, fn in programs.items()}
+
+
+def rows(quick: bool = False) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): per case (``--quick``: the quadrotor), the
+    Jacobian's ops and compile time against the forward solve's, XLA's optimizations off
+    (as the tests compile)."""
+    jax.config.update("jax_disable_most_optimizations", True)
+    out = []
+    for case in ("quadrotor",) if quick else tuple(MAKERS):
+        r = measure_case(case)
+        fwd, jac = r["forward"], r["jacobian"]
+        out.append(Row("mpc_program_size", f"{case} forward", fwd["ops"], "ops"))
+        out.append(
+            compared("mpc_program_size", f"{case} jacobian", jac["ops"], "ops",
+                     "the forward solve", fwd["ops"])
+        )  # fmt: skip
+        out.append(Row("mpc_program_size", f"{case} forward compile", fwd["compile_s"], "s"))
+        out.append(
+            compared("mpc_program_size", f"{case} jacobian compile", jac["compile_s"], "s",
+                     "the forward solve", fwd["compile_s"])
+        )  # fmt: skip
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", nargs="+", default=["quadrotor", "rover", "rover_disk"])
+    parser.add_argument("--cases", nargs="+", default=list(MAKERS))
     parser.add_argument("--optimized", action="store_true", help="XLA optimizations on")
     args = parser.parse_args()
     jax.config.update("jax_disable_most_optimizations", not args.optimized)
-    makers = {
-        "quadrotor": lambda: _production_case(quadrotor_ocp),
-        "rover": lambda: _production_case(rover_ocp),
-        "rover_disk": _disk_case,
-    }
     print(f"{'case':<12}{'program':<10}{'ops':>8}{'trace s':>9}{'compile s':>11}")
     for case in args.cases:
-        ocp, problems, dtype = makers[case]()
-
-        def u0(x0, *cost, ocp=ocp):
-            return solve(ocp, x0, LSCost(*cost)).u[..., 0, :]
-
-        with jax.enable_x64(dtype == jnp.float64):
-            xs = [jnp.asarray(a, dtype) for a in problems]
-            programs = {
-                "forward": jax.vmap(u0),
-                "jacobian": jax.vmap(jax.jacrev(u0, argnums=(0, 1, 2, 3, 4))),
-            }
-            for name, fn in programs.items():
-                r = _measure(fn, xs)
-                print(
-                    f"{case:<12}{name:<10}{r['ops']:>8}{r['trace_s']:>9.1f}{r['compile_s']:>11.1f}",
-                    flush=True,
-                )
+        for name, r in measure_case(case).items():
+            print(
+                f"{case:<12}{name:<10}{r['ops']:>8}{r['trace_s']:>9.1f}{r['compile_s']:>11.1f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

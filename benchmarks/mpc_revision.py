@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import mpc as bench_mpc
 import numpy as np
+from row import Row, compared
 from train import write_json
 
 from marlmpc.mpc import condense, interior_point
@@ -122,6 +123,24 @@ def compare(kind: str, batch: int, repeats: int, old) -> list[dict]:
             flush=True,
         )
     return rows
+
+
+def rows(quick: bool = False, baseline: str = "HEAD") -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): per model, batch (``--quick``: 256) and
+    start, this checkout's forward solve against ``baseline``'s (default: the last commit,
+    so the suite shows what uncommitted solver changes do; 1.00x when there are none)."""
+    old = solver_at(baseline, ["interior_point", "condense"])
+    out = []
+    for kind in ("quadrotor", "rover"):
+        for batch in (256,) if quick else (256, 1):
+            for r in compare(kind, batch, 10 if quick else 30, old):
+                out.append(
+                    compared(
+                        "mpc_revision", f"{kind} batch {batch} {r['start']} start",
+                        r["this_checkout_ms"], "ms", f"git {baseline}'s solver", r["baseline_ms"],
+                    )
+                )  # fmt: skip
+    return out
 
 
 def main() -> None:

@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from mpc import _problems
+from row import Row, compared
 
 from marlmpc.mpc import SolverSettings, solve
 
@@ -162,6 +163,41 @@ def main(repeats: int = 20, batch: int = 256) -> dict:
     out["linearization"] = linearization_cost(soft, x0, cost, hp, repeats)
     plain_sol = jax.jit(lambda x, c: solve(ocp, x, c))(x0, cost)
     out["median_iterations_plain"] = float(jnp.median(plain_sol.iterations))
+    return out
+
+
+def rows(quick: bool = False) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): forward and forward + backward with the soft
+    constraints (exact curvature and Gauss-Newton) against without, and the two backward
+    pieces against their cheaper forms (medians of 5 calls with ``--quick``, else 20)."""
+    r = main(5 if quick else 20)
+    case = f"quadrotor N=2 batch {r['batch']} float32"
+    out = []
+    for program in ("forward", "forward_backward"):
+        p = r[program]
+        name = program.replace("_", "+")
+        out.append(Row("mpc_soft", f"{case} {name} plain", 1e3 * p["plain_s"], "ms"))
+        for label, key in (("soft", "soft_s"), ("soft, Gauss-Newton", "soft_gauss_newton_s")):
+            out.append(
+                compared(
+                    "mpc_soft", f"{case} {name} {label}", 1e3 * p[key], "ms",
+                    "the plain MPC", 1e3 * p["plain_s"],
+                )
+            )  # fmt: skip
+    h, lin = r["hessian"], r["linearization"]
+    out.append(
+        compared(
+            "mpc_soft", f"{case} Hessian over every variable", 1e3 * h["full_s"], "ms",
+            "the controls' block", 1e3 * h["block_s"],
+        )
+    )  # fmt: skip
+    out.append(
+        compared(
+            "mpc_soft", f"{case} linearization over every variable",
+            1e3 * lin["every_variable_s"], "ms", "the Gauss-Newton model",
+            1e3 * lin["gauss_newton_model_s"],
+        )
+    )  # fmt: skip
     return out
 
 

@@ -15,6 +15,7 @@ import argparse
 import time
 
 import jax
+from row import Row, compared
 
 
 def measure(preset: str, repeats: int) -> dict:
@@ -50,6 +51,25 @@ def measure(preset: str, repeats: int) -> dict:
         "update_s": iteration_s - rollout_s,
         "compile_s": compile_s,
     }
+
+
+SUITE_PRESETS = ("pursuit_evasion_mlp_256x2", "pursuit_evasion_mlp_512x2", "pursuit_evasion_mpc")
+"""The presets the suite times, the first the baseline."""
+
+
+def rows(quick: bool = False) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): each preset's training cost per world-step
+    (a whole iteration's time over its world-steps) against the first preset's
+    (``--quick``: the 256x2 MLP and the MPC, one timed iteration each)."""
+    presets = SUITE_PRESETS[::2] if quick else SUITE_PRESETS
+    results = [measure(p, 1 if quick else 2) for p in presets]
+    cost = {r["preset"]: 1e6 / r["world_steps_per_s"] for r in results}
+    base = presets[0]
+    unit = "us/world-step"
+    out = [Row("preset_throughput", f"{base} iteration", cost[base], unit)]
+    for p in presets[1:]:
+        out.append(compared("preset_throughput", f"{p} iteration", cost[p], unit, base, cost[base]))
+    return out
 
 
 def main() -> None:

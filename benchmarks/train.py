@@ -29,6 +29,7 @@ import time
 
 import jax
 import jax.numpy as jnp
+from row import Row, compared
 
 _ALL_CORES = sorted(os.sched_getaffinity(0))
 
@@ -189,6 +190,50 @@ def _split(algo, env, ts, env_name, kind, worlds, rollout_len, repeats, mpc_upda
     }
 
 
+def _one_device_per_core() -> None:
+    """One CPU device per core, before JAX starts (the split placement uses them all)."""
+    jax.config.update("jax_num_cpu_devices", len(_ALL_CORES))
+
+
+def rows(quick: bool = False) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): per env and placement, the cost per
+    world-step of a whole iteration (rollout + update) with MPC actors (each update mode)
+    against MLP actors, and the MLP's on each placement against every core (the paper's
+    128 worlds x 256 steps, every placement; ``--quick``: 64 x 64, the linearized update,
+    every core)."""
+    _one_device_per_core()
+    worlds, rollout = (64, 64) if quick else (128, 256)
+    updates = ("linearized",) if quick else ("resolve", "linearized")
+    cpus = ("all",) if quick else ("all", "pinned", "phased", "split")
+    unit, out = "us/world-step", []
+    for env_name in ("landing", "pursuit_evasion"):
+        results = []
+        for kind, upd in [("mlp", "resolve")] + [("mpc", u) for u in updates]:
+            for r in measure(env_name, kind, worlds, rollout, 1, None, upd, cpus, "model"):
+                r.pop("_run")
+                results.append(r)
+        cost = {
+            (r["actor"], r["mpc_update"], r["cpu"]): 1e6 * r["iteration_s"] / (worlds * rollout)
+            for r in results
+        }
+        for cpu in cpus:
+            mlp = cost["mlp", None, cpu]
+            case = f"{env_name} {worlds} worlds x {rollout} steps, cpu {cpu}"
+            if cpu == "all":
+                out.append(Row("train", f"{case}, MLP", mlp, unit))
+            else:
+                out.append(
+                    compared("train", f"{case}, MLP", mlp, unit, "the MLP on every core",
+                             cost["mlp", None, "all"])
+                )  # fmt: skip
+            for upd in updates:
+                out.append(
+                    compared("train", f"{case}, MPC {upd}", cost["mpc", upd, cpu], unit,
+                             f"the MLP (cpu {cpu})", mlp)
+                )  # fmt: skip
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worlds", type=int, default=128)
@@ -234,8 +279,7 @@ def main() -> None:
         " device per core (marlmpc train's default)",
     )
     args = parser.parse_args()
-    # One CPU device per core, before JAX starts (the split placement uses them all).
-    jax.config.update("jax_num_cpu_devices", len(_ALL_CORES))
+    _one_device_per_core()
     results = []
     for env_name in args.envs:
         runs = [("mlp", None, "resolve", "forward")] + [

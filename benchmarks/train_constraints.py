@@ -16,6 +16,7 @@ import json
 import time
 
 import jax
+from row import Row, compared
 
 
 def measure(preset: str, worlds: int, rollout: int, repeats: int) -> dict:
@@ -54,6 +55,28 @@ def measure(preset: str, worlds: int, rollout: int, repeats: int) -> dict:
     }
     if "mpc_constraint_violated" in metrics:
         out["mpc_constraint_violated"] = float(metrics["mpc_constraint_violated"])
+    return out
+
+
+def rows(quick: bool = False) -> list[Row]:
+    """The suite's rows (``benchmarks/run.py``): the safe preset's cost per world-step (its
+    best iteration over the iteration's world-steps) against the plain one's, and the share
+    of the safe rollout's solves that violated a constraint (128 worlds x 64 steps, best of
+    2; ``--quick``: 32 x 16, 1)."""
+    worlds, rollout, repeats = (32, 16, 1) if quick else (128, 64, 2)
+    plain = measure("pursuit_evasion_mpc", worlds, rollout, repeats)
+    safe = measure("pursuit_evasion_mpc_safe", worlds, rollout, repeats)
+    size, unit = f"{worlds} worlds x {rollout} steps at level 10", "us/world-step"
+    plain_cost = 1e6 / plain["world_steps_per_s"]
+    safe_cost = 1e6 / safe["world_steps_per_s"]
+    bench, base = "train_constraints", "the plain MPC preset"
+    out = [
+        Row(bench, f"pursuit_evasion_mpc, {size}", plain_cost, unit),
+        compared(bench, f"pursuit_evasion_mpc_safe, {size}", safe_cost, unit, base, plain_cost),
+    ]
+    if "mpc_constraint_violated" in safe:
+        case = f"pursuit_evasion_mpc_safe, {size}: solves violating a constraint"
+        out.append(Row(bench, case, safe["mpc_constraint_violated"], "share"))
     return out
 
 

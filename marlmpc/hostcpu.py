@@ -1,7 +1,7 @@
 """Which CPU cores each phase of training runs on (XLA on a small CPU host).
 
 Measured on the project's 2-core CPU (``python benchmarks/train.py --cpu all pinned
-phased``, docs/results/training_cost.md): which placement of one process is fastest varies
+phased``): which placement of one process is fastest varies
 between tasks and between runs (every core, one core, or the rollout on one core and the
 update on every core were each fastest somewhere, by up to 20 %), so the default leaves the
 affinity alone. What holds in every measurement: two processes pinned to different cores

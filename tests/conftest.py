@@ -13,7 +13,7 @@ the same tests pass with the flag on or off. A test marked ``optimized`` (one th
 runs compiled code, such as a training) compiles with the optimizations on.
 
 Files run longest first (their seconds in ``tests/durations.txt``, written by
-``benchmarks/test_durations.py``; files not listed there last): with ``--dist loadfile
+``tests/durations.py``; files not listed there last): with ``--dist loadfile
 --no-loadscope-reorder`` the two workers take files in this order, so a long file does not
 end the run alone on one worker while the other idles.
 """

@@ -1,4 +1,5 @@
-"""Every Python snippet of the library guide, the MPC-layer tutorial and the README runs.
+"""Every Python snippet of the library guide and the MPC-layer tutorial runs (the README's
+runs twice in tests/test_first_hour.py).
 
 Each page's ```python blocks run in order in one namespace, as a reader would paste them
 into a fresh Python session: in a subprocess of their own (this file run as a script), in
@@ -10,8 +11,6 @@ import re
 import subprocess
 import sys
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FENCE = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
@@ -59,12 +58,6 @@ def test_mpc_layer_tutorial_runs(tmp_path):
 def test_library_guide_runs(tmp_path):
     run_page_fresh(ROOT / "docs" / "guide" / "library.md", tmp_path)
     assert (tmp_path / "runs" / "tiny" / "checkpoint.npz").exists()
-
-
-@pytest.mark.slow
-def test_readme_library_snippet_runs(tmp_path):
-    run_page_fresh(ROOT / "README.md", tmp_path)
-    assert (tmp_path / "runs" / "mine" / "checkpoint.npz").exists()
 
 
 if __name__ == "__main__":

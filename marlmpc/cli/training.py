@@ -7,7 +7,6 @@ quickstart's figure ``marlmpc.viz.curves.training_curve_figure``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import signal
 import sys
@@ -31,11 +30,11 @@ QUICKSTART = {
 
 # Linearized MPC update (ppo.mpc_update: linearized): the run warns once when the RMS error
 # of its first-order mean after the update, in policy standard deviations, stays above
-# LIN_ERR_WARN for LIN_ERR_STREAK iterations in a row. Measured (docs/results/
-# training_cost.md): pursuit-evasion stays below 0.01; the landing quickstart settings
-# exceed 1 in single iterations (at most 3 in a row, 2.4 in every first iteration) with
-# learning curves inside the re-solving update's seed spread, so spikes alone say nothing;
-# a lasting error of a whole std means the PPO ratios no longer describe the policy.
+# LIN_ERR_WARN for LIN_ERR_STREAK iterations in a row. Measured over 3 seeds of each update:
+# pursuit-evasion stays below 0.01; the landing quickstart settings exceed 1 in single
+# iterations (at most 3 in a row, 2.4 in every first iteration) with learning curves inside
+# the re-solving update's seed spread, so spikes alone say nothing; a lasting error of a
+# whole std means the PPO ratios no longer describe the policy.
 LIN_ERR_WARN = 1.0
 LIN_ERR_STREAK = 5
 
@@ -57,9 +56,11 @@ class ProgressBar:
         hint: str | None = "consider --ppo.mpc-update resolve",
         every_s: float = 60.0,
         terminal: bool | None = None,
+        time_limited: bool = False,
     ):
         self.name, self.hint, self.every_s = config.name, hint, every_s
-        self.total = config.iterations * config.world_steps_per_iteration
+        # A run that stops by its clock has no known end: no total is shown.
+        self.total = None if time_limited else config.iterations * config.world_steps_per_iteration
         self.terminal = sys.stdout.isatty() if terminal is None else terminal
         self.warned, self.streak, self.last = False, 0, None
         self.progress = None
@@ -104,7 +105,8 @@ class ProgressBar:
         )
 
     def _line(self, step: int, row: dict[str, float]) -> None:
-        print(f"{self.name}: {step:,}/{self.total:,} world-steps  {self._stats(row)}", flush=True)
+        of = "" if self.total is None else f"/{self.total:,}"
+        print(f"{self.name}: {step:,}{of} world-steps  {self._stats(row)}", flush=True)
         self.printed_at, self.clock = step, time.monotonic()
 
     def _say(self, text: str) -> None:
@@ -258,11 +260,10 @@ def quickstart_command(
     # The untrained actors on the same episodes: the figure's and the summary's baseline
     # (run_training starts from the same initial state, drawn from the same seed).
     before = evaluation(algo.init(jax.random.key(config.seed)))
-    sized = dataclasses.replace(config, total_world_steps=_steps_guess(config))
     try:
         # The quickstart's settings were measured with the linearized update (its learning
         # as re-solving's), and it takes no --ppo options: a warning names no flag.
-        with ProgressBar(sized, hint=None) as bar:
+        with ProgressBar(config, hint=None, time_limited=True) as bar:
             result = run.run_training(
                 config, run_dir, progress_fn=bar, placement=placement, algo=algo
             )
@@ -311,8 +312,3 @@ def training_success_rates(metrics_csv: Path, window: int = WINDOW) -> tuple[flo
         return landed / episodes if episodes else 0.0
 
     return pooled(rows[:window]), pooled(rows[-window:])
-
-
-def _steps_guess(config: TrainConfig) -> int:
-    """A progress-bar total for a time-limited run (the bar may stop short)."""
-    return config.world_steps_per_iteration * 60

@@ -39,7 +39,8 @@ class PPOConfig:
     """How the entropy loss combines a Gaussian actor's action dimensions: 'mean' averages
     the per-dimension entropies (skrl up to 2.0, which trained the authors' runs: the
     bonus is lambda_entropy / act_dim times the joint entropy), 'sum' takes the joint
-    entropy (this project's runs before 2026-12-17). A categorical actor's entropy is one
+    entropy (act_dim times the 'mean' bonus; kept so that runs trained with it resume as
+    they trained). A categorical actor's entropy is one
     number per sample either way. The logged ``entropy`` is the joint entropy."""
     value_coef: float = 1.0
     """lambda_critic, weight of the critic loss."""

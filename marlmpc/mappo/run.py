@@ -150,7 +150,7 @@ def load_run_config(run_dir: Path) -> TrainConfig:
 
 RENAMED_ENVS = {"rover_landing": "landing"}
 """Earlier names of registered envs, as run directories written before a rename record
-them: such a run still resumes and evaluates (CHANGELOG.md)."""
+them: such a run still resumes and evaluates."""
 
 
 class MetricsLog:

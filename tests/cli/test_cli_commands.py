@@ -102,7 +102,7 @@ def test_eval_transfer_runs_the_perturbed_world_and_says_so(run_dir, capsys):
     assert report["transfer"]["mass_error"] == 0.1 and report["transfer"]["latency_steps"] == 1
     assert len(report["table"]["trials"]) == 4
     assert "transfer world" in capsys.readouterr().out
-    # One perturbation alone (benchmarks/transfer_causes.py): the report names that world.
+    # One perturbation alone (studies/transfer_causes.py): the report names that world.
     from marlmpc.envs.landing.transfer import NONE
     from marlmpc.eval.evaluate import evaluate_run
 

@@ -8,8 +8,8 @@ hand-set landing prior, exploration log-std -2), on the landing env of the publi
 episodes completed in a window of 10 iterations (10-18 episodes end per iteration, so a
 window holds about 130).
 
-Calibration (this 2-core CPU, 2026-12-15, 80 iterations, windows of iterations 1-10,
-11-20, ...; ``python benchmarks/linearized_equivalence.py landing MODE SEED``). The preset's
+Calibration (this 2-core CPU, 80 iterations, windows of iterations 1-10,
+11-20, ...; ``python studies/linearized_equivalence.py landing MODE SEED``). The preset's
 linearized update, seed 0: 0.59, 0.63, 0.77, 0.58, 0.60, 0.72, 0.58, 0.60 (seeds 1, 2:
 first window 0.70 / 0.42, later windows 0.63-0.82). The re-solving update, seeds 0-2: first
 window 0.40-0.61, later 0.31-0.81. PPO thus adds about 0.1 to the prior's sampled rate,

@@ -7,8 +7,8 @@ down to the landing criteria at contact (``marlmpc.envs.landing.events``: sink s
 the level's ``landing_max_descent_speed``, |roll|, |pitch| below ``landing_max_tilt``), and
 a funnel over the pad that lets the drone reach contact only near the pad centre (the
 criterion d_xy below the level's ``landing_zone_radius``).
-The shipped MPC's crashes at level 6 are mostly "too fast down" and "outside the zone"
-(``docs/results/landing.md``).
+These rows target the shipped MPC's most common crashes at level 6 (measured: "too fast
+down" and "outside the zone").
 
 The drone's MPC state is relative to the pad centre at the time of the observation
 (``env.mpc_state``); the funnel predicts the pad at the rover's observed world velocity
@@ -50,7 +50,7 @@ and estimated state, the true sink in the last 0.1 s before a hard touchdown ran
 0.08 m/s past the envelope while no solve's predicted states violated it (traces of the
 eight hard touchdowns of the 0.3 / 1.5 row below). Measured zero-shot on
 the parameters of ``pretrained/landing_mpc_safe`` (64 transfer trials, level 6, seed 1,
-``benchmarks/landing_envelope.py``; none of the solves violated the rows): v_0 = 0.8 of the
+``studies/landing_envelope.py``; none of the solves violated the rows): v_0 = 0.8 of the
 limit with k_v = 1.5 landed 48 (14 too fast down), 0.3 with 1.5 landed 53 (8), 0.3 with
 0.75 56 (5), 0.2 with 1.0 55 (5), 0 with 1.0 58 (3); without the rows it landed 47 (15 too
 fast down). With 0.2 and 1.0 on those parameters (200 trials, seed 1): 199 of 200

@@ -21,8 +21,8 @@ gyro noise). Velocities are not measured; the estimator infers them.
 
 The rover's position, heading and odometry velocities are used as measured. The filter
 assumes the transfer world's noise levels (``EstimatorConfig`` defaults equal
-``TransferConfig()``'s); ``benchmarks/estimator_tuning.py`` measures its errors on recorded
-landings (``docs/results/landing.md``, "Robust landing").
+``TransferConfig()``'s); ``studies/estimator_tuning.py`` measures its errors on recorded
+landings.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ per episode and world (draws held for the episode):
   target.
 
 ``TransferConfig()`` is the one perturbed world of ``marlmpc eval RUN --transfer``; its
-values are documented in docs/results/landing.md. With every error zero and no estimator
+fields' defaults are that world's errors. With every error zero and no estimator
 (``NONE``) the wrapper steps exactly as the env it wraps (tested). Training in such a world
 (robust presets): ``make("landing", transfer={...TransferConfig fields...})``.
 """

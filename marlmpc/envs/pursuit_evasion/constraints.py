@@ -4,8 +4,8 @@ What an MPC evader may carry (``AgentSpec.mpc_constraints``, chosen by
 ``actor.mpc_constraints: safe``): per stage, one braking-distance barrier towards the
 teammate, predicted at constant velocity from the observation's teammate block, and six
 towards the faces of the geofence box (``marlmpc.policies.mpc_constraints``). Half of the
-level-10 MPC evaders' deaths were their own doing (74 of 189 in 500 episodes to teammate
-collisions, 16 to the geofence or ground; ``docs/results/pursuit_evasion``).
+level-10 MPC evaders' deaths were their own doing (measured: 74 of 189 in 500 episodes to
+teammate collisions, 16 to the geofence or ground).
 
 Parameters p (7,) from an evader's raw observation (``env.OBS_LAYOUT``): the teammate's
 position (3, m), velocity (3, m/s) and alive flag (1). The own index is the agent one-hot

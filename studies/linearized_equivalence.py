@@ -12,11 +12,11 @@ Tasks: ``landing`` = the quickstart's settings (``landing_mpc_prior`` with
 ``marlmpc.cli.training.QUICKSTART``, 64 worlds x 64 steps); ``pursuit_evasion`` = the
 paper preset ``pursuit_evasion_mpc`` from scratch (128 worlds x 256 steps).
 
-    python benchmarks/linearized_equivalence.py landing linearized 0 --iterations 80
-    python benchmarks/linearized_equivalence.py --summary runs/equiv [--plot curves.png]
-    python benchmarks/linearized_equivalence.py pursuit_evasion linearized 0 --iterations 40 \
+    python studies/linearized_equivalence.py landing linearized 0 --iterations 80
+    python studies/linearized_equivalence.py --summary runs/equiv [--plot curves.png]
+    python studies/linearized_equivalence.py pursuit_evasion linearized 0 --iterations 40 \
         --entropy-reduction sum   # the bonus of the CSVs in docs/results/training_cost
-    python benchmarks/linearized_equivalence.py pursuit_evasion resolve 0 --iterations 40 \
+    python studies/linearized_equivalence.py pursuit_evasion resolve 0 --iterations 40 \
         --import-run experiments/pe_mpc   # a run trained earlier with the same preset
 """
 

@@ -1,12 +1,12 @@
 """Our MAPPO against JaxMARL's on MPE simple spread: curves on shared axes and a table.
 
 Inputs: our runs' ``metrics.csv`` (``marlmpc train jaxmarl_simple_spread --seed S``) and the
-peer's CSVs from ``benchmarks/jaxmarl_peer.py``. Returns are per agent and episode: ours as
+peer's CSVs from ``studies/jaxmarl_peer.py``. Returns are per agent and episode: ours as
 logged (the mean over agents of each ended episode's return), the peer's divided by the 3
 agents (its MPELogWrapper logs the return times the number of agents, "as per on-policy
 codebase"). The final return of a seed is its mean over the last ``--tail`` env steps.
 
-    python benchmarks/jaxmarl_compare.py --ours runs/ss_s0 runs/ss_s1 runs/ss_s2 \
+    python studies/jaxmarl_compare.py --ours runs/ss_s0 runs/ss_s1 runs/ss_s2 \
         (or docs/results/jaxmarl_simple_spread/ours_seed{0,1,2}.csv) \
         --peer docs/results/jaxmarl_simple_spread/peer_seed{0,1,2}.csv \
         --out docs/results/jaxmarl_simple_spread

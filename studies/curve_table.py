@@ -2,9 +2,9 @@
 which each curriculum level was first reached, and the success rate (episodes pooled) per
 block of world-steps.
 
-    python benchmarks/curve_table.py runs/pe_mpc runs/pe_mlp256_s0 [--block 655360]
-    python benchmarks/curve_table.py RUN ... --markdown   # one table: levels x runs
-    python benchmarks/curve_table.py RUN ... --profile    # per run and level: blocks, traces
+    python studies/curve_table.py runs/pe_mpc runs/pe_mlp256_s0 [--block 655360]
+    python studies/curve_table.py RUN ... --markdown   # one table: levels x runs
+    python studies/curve_table.py RUN ... --profile    # per run and level: blocks, traces
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 acting with the initial exploration noise, free wins at spawn, and the median per-step team
 reward under that noise, beside the authors' published env (``../shared/REFERENCE.md``).
 
-    python benchmarks/pursuit_baselines.py [--worlds 512] [--seed 0] [--levels 1 2 ...]
+    python studies/pursuit_baselines.py [--worlds 512] [--seed 0] [--levels 1 2 ...]
         [--no-randomize]
 
 Every world plays its first episode to the end (1000 steps at most); "free" wins are evader

@@ -8,13 +8,14 @@ then the evaluation runs on the same episodes. The JSON holds both outcome table
 per-episode results side by side, and the loop's timing (period, release lateness, compute,
 deadline misses) with the host's load average, since the loop shares the CPU.
 
-Run: ``python benchmarks/fly_sim.py RUN [--episodes 20 --seed 0 --transfer --no-realtime
+Run: ``python studies/fly_sim.py RUN [--episodes 20 --seed 0 --transfer --no-realtime
 --json OUT --log DIR]`` (a run directory or pretrained/<name>).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import tempfile
 import time
@@ -43,8 +44,6 @@ def evaluation_results(report: dict, results) -> list[tuple[str, int]]:
 
 
 def main() -> None:
-    from train import write_json  # this folder's training benchmark
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run")
     parser.add_argument("--episodes", type=int, default=20)
@@ -129,7 +128,8 @@ def main() -> None:
             f" {t['deadline_misses']} deadline misses (longest streak"
             f" {t['longest_miss_streak']})"
         )
-    write_json(args.json, out)
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ alone and in all of them (observation noise both raw and through the drone's sta
 estimator, which ``--transfer`` uses), and prints the landing rate and the crashes by
 primary cause.
 
-Run: ``python benchmarks/transfer_causes.py RUN... [--episodes 200 --level L --seed 1
+Run: ``python studies/transfer_causes.py RUN... [--episodes 200 --level L --seed 1
 --json OUT]``.
 """
 
@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+from pathlib import Path
 
 from marlmpc.envs.landing.transfer import HARSH, NONE, TransferConfig
 from marlmpc.eval.evaluate import evaluate_run
@@ -42,8 +44,6 @@ WORLDS = {
 
 
 def main() -> None:
-    from train import write_json  # this folder's training benchmark
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", help="landing run directories")
     parser.add_argument("--episodes", type=int, default=200)
@@ -67,7 +67,8 @@ def main() -> None:
                 f" {causes}",
                 flush=True,
             )
-    write_json(args.json, results)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """An evader flying at its teammate, closed loop on the MPC's own model: the plain MPC
 against the one with the evaders' soft state constraints (``actor.mpc_constraints: safe``).
 
-    python benchmarks/constraints_closed_loop.py [--json PATH] [--figure PATH]
+    python studies/constraints_closed_loop.py [--json PATH] [--figure PATH]
 
 Four evaders at 1 m height start 1.2 m from a hovering teammate at 1, 2, 3 and 1.5 m/s (the
 last 0.15 m off the line), the MPC's position reference always 1 m further along x, for 75

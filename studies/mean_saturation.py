@@ -2,7 +2,7 @@
 mean, beyond) the edge of the action box, per action axis: the measurement behind the
 MLP-head comparison in docs/results/pursuit_evasion.md.
 
-    python benchmarks/mean_saturation.py RUN [RUN ...] [--worlds 256] [--seed 0] [--level L]
+    python studies/mean_saturation.py RUN [RUN ...] [--worlds 256] [--seed 0] [--level L]
 
 Every world plays its first episode at the run's last level (default) with the actors'
 means as actions (clipped to [-1, 1], as ``marlmpc eval``); a step counts while the world's

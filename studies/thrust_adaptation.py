@@ -8,7 +8,7 @@ and the landed trials by quartile of the drone's true thrust gain (the model's m
 the drawn one, times the drawn thrust coefficient): whether the policy fails the heavy,
 weak drones or the light ones.
 
-Run: ``python benchmarks/thrust_adaptation.py RUN... [--tau 0 0.5 1 2 --episodes 64 --level
+Run: ``python studies/thrust_adaptation.py RUN... [--tau 0 0.5 1 2 --episodes 64 --level
 6 --seed 1 --json OUT]``.
 """
 
@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -49,8 +51,6 @@ def true_gains(env: TransferLanding, seed: int, level: int, model_mass: float) -
 
 
 def main() -> None:
-    from train import write_json  # this folder's training benchmark
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", help="landing run directories or shipped names")
     parser.add_argument("--tau", type=float, nargs="+", default=[0.0, 0.5, 1.0, 2.0])
@@ -85,7 +85,8 @@ def main() -> None:
                 f" (low to high) {by_gain}",
                 flush=True,
             )
-    write_json(args.json, results)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ physical draws split further into mass alone and inertia alone, and the pursuers
 alone (the evaders' held at the nominal). Every drone's draws, the pursuers' included, as
 in training.
 
-    python benchmarks/randomization_split.py RUN [RUN ...] [--level 10] [--episodes 500]
+    python studies/randomization_split.py RUN [RUN ...] [--level 10] [--episodes 500]
         [--seed 1] [--parts physics mass inertia disturbance pursuer_mass] [--json OUT]
 
 Nominal and both-parts rates come from ``marlmpc eval`` (without and with --randomize);

@@ -9,7 +9,7 @@ recorder behind ``wandb.log``, the script's one output channel (its config sets
     python -m venv --system-site-packages /tmp/peer
     /tmp/peer/bin/pip install "jaxmarl[algs]==0.2.0"
     git --git-dir=<mirror of FLAIROx/JaxMARL> archive HEAD baselines/MAPPO | tar -x -C /tmp/JaxMARL
-    /tmp/peer/bin/python benchmarks/jaxmarl_peer.py --repo /tmp/JaxMARL --seed 0 \
+    /tmp/peer/bin/python studies/jaxmarl_peer.py --repo /tmp/JaxMARL --seed 0 \
         --out docs/results/jaxmarl_simple_spread/peer_seed0.csv TOTAL_TIMESTEPS=2e6
 
 Trailing ``KEY=VALUE`` arguments are passed to the script as hydra overrides.

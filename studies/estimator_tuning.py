@@ -9,7 +9,7 @@ runs the estimator's [p, v] filter (its stationary gain) for each assumed accele
 noise; prints the RMS errors of the estimated position and velocity against the truth,
 beside the raw position's and a finite-difference velocity's.
 
-Run: ``python benchmarks/estimator_tuning.py RUN [--episodes 64 --level 6 --seed 1
+Run: ``python studies/estimator_tuning.py RUN [--episodes 64 --level 6 --seed 1
 --json OUT]``.
 """
 
@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -75,8 +77,6 @@ def filter_errors(pos, vel, live, cfg: EstimatorConfig, world: TransferConfig, d
 
 
 def main() -> None:
-    from train import write_json  # this folder's training benchmark
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", help="a landing run directory or shipped policy")
     parser.add_argument("--episodes", type=int, default=64)
@@ -108,19 +108,17 @@ def main() -> None:
         f" {best['assumed_accel_noise']} m/s^2 (the world's: {world.accel_noise})"
     )
     if args.json:
-        write_json(
-            args.json,
-            {
-                "run": args.run,
-                "episodes": args.episodes,
-                "level": args.level,
-                "seed": args.seed,
-                "world": dataclasses.asdict(world),
-                "rows": rows,
-                "finite_difference_velocity_rms": diff_err,
-                "best_assumed_accel_noise": best["assumed_accel_noise"],
-            },
-        )
+        report = {
+            "run": args.run,
+            "episodes": args.episodes,
+            "level": args.level,
+            "seed": args.seed,
+            "world": dataclasses.asdict(world),
+            "rows": rows,
+            "finite_difference_velocity_rms": diff_err,
+            "best_assumed_accel_noise": best["assumed_accel_noise"],
+        }
+        Path(args.json).write_text(json.dumps(report, indent=2))
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ slowest problem per call (what one loop over the whole batch runs for), and the 
 evaluations per call with and without ``SolverSettings.tail`` (``marlmpc.mpc.
 interior_point.run``). ``--warm shifted`` starts each solve from the previous solution
 shifted one stage ahead (its last control repeated) instead of the previous solution as
-it is, the actors' warm start. Run: ``python benchmarks/mpc_iterations.py RUN [--steps 64
+it is, the actors' warm start. Run: ``python studies/mpc_iterations.py RUN [--steps 64
 --warm previous|shifted]``.
 """
 

@@ -9,7 +9,7 @@ solution (as the rollout does) with the duals cold, and with step t's duals floo
 iterations per solve (mean, the batch's slowest per call, p90), the largest control
 difference and the converged share. Measurement only: the library does not warm-start
 duals (docs/results/training_cost.md says why). Run:
-``python benchmarks/mpc_warm_duals.py RUN [--steps 40 --deltas 0.001 0.01 0.1 1]``.
+``python studies/mpc_warm_duals.py RUN [--steps 40 --deltas 0.001 0.01 0.1 1]``.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ xdist workers a long file does not run alone at the end. Refresh the file after 
 cold-cache run whenever tests are added or change much::
 
     pytest -q --durations=0 > /tmp/pytest.log
-    python benchmarks/test_durations.py /tmp/pytest.log > tests/durations.txt
+    python tests/durations.py /tmp/pytest.log > tests/durations.txt
 
 Each test's call, setup and teardown times are summed; tests are listed longest first.
 """
@@ -35,12 +35,12 @@ def main(path: str) -> None:
     if not seconds:
         sys.exit(f"{path}: no '--durations=0' lines (run pytest with --durations=0)")
     print("# seconds per test (call + setup + teardown), from pytest --durations=0;")
-    print("# written by benchmarks/test_durations.py, read by tests/conftest.py to order files")
+    print("# written by tests/durations.py, read by tests/conftest.py to order files")
     for nodeid, s in sorted(seconds.items(), key=lambda kv: -kv[1]):
         print(f"{s:8.1f} {nodeid}")
 
 
 if __name__ == "__main__":
     if len(sys.argv) != 2:
-        sys.exit("usage: python benchmarks/test_durations.py PYTEST_LOG")
+        sys.exit("usage: python tests/durations.py PYTEST_LOG")
     main(sys.argv[1])

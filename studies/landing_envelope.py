@@ -7,7 +7,7 @@ level's touchdown limit (``SINK_FRACTION``, ``SINK_GAIN``). Each pair rebuilds t
 environment with the module's two constants set to it (the set is built from them when the
 environment is made), so the actors and parameters are the run's own.
 
-Run: ``python benchmarks/landing_envelope.py RUN [--pairs 0.8,1.5 0.2,1.0 --episodes 64
+Run: ``python studies/landing_envelope.py RUN [--pairs 0.8,1.5 0.2,1.0 --episodes 64
 --level 6 --seed 1 --transfer [--only latency_steps ...] --json OUT]``; ``--only`` keeps
 just the named errors of the transfer world (``TransferConfig`` fields; the rest zero, no
 estimator unless named).

@@ -4,9 +4,9 @@
 # towards the teammate, predicted at constant velocity, and six towards the geofence's
 # faces, with their parameters read off each evader's observation. Fine-tuned at level 10
 # from the shipped level-10 policy (pretrained/pe_mpc_safe_256x2 started from the earlier,
-# summed-bonus one kept in docs/results/pursuit_evasion/runs/pe_mpc_s0); from scratch set
-# init_from: null and level: 1.
-# docs/results/constraints.md.
+# summed-bonus level-10 run pe_mpc_s0, which is not shipped; its checkpoint is in git
+# history at commit d3dde2f, docs/results/pursuit_evasion/runs/pe_mpc_s0); from scratch set
+# init_from: null and level: 1. Results: docs/results/constraints.md.
 env: pursuit_evasion
 init_from: pretrained/pe_mpc_256x2
 total_world_steps: 30000000

@@ -1,6 +1,7 @@
 """How often a trained policy's deterministic command sits at (or, for an unbounded MLP
-mean, beyond) the edge of the action box, per action axis: the measurement behind the
-MLP-head comparison in docs/results/pursuit_evasion.md.
+mean, beyond) the edge of the action box, per action axis: the measurement behind the choice
+of a tanh-bounded MLP mean (CHANGELOG.md), and a first look at how often an actor's
+commands sit at their bounds.
 
     python studies/mean_saturation.py RUN [RUN ...] [--worlds 256] [--seed 0] [--level L]
 

@@ -223,15 +223,26 @@ def implicit_jacobian(ocp, problems, constraint_params=None) -> np.ndarray:
 
 
 def finite_difference_error(
-    oracle: Oracle, problems, J: np.ndarray, check_base=None, constraint_params=None
+    oracle: Oracle,
+    problems,
+    J: np.ndarray,
+    check_base=None,
+    constraint_params=None,
+    directions: int | None = None,
+    seed: int = 0,
 ):
     """(worst |J - FD|, entries compared, entries skipped) against central differences of IPOPT.
 
-    Entries whose active set changes within the step (or whose one-sided slopes differ by
-    more than 1e-4: a kink) are skipped. ``check_base(g)`` may assert on each base solution's
-    constraint values. ``constraint_params`` (count, k), the soft constraints' parameters,
-    are appended to each problem's p and not perturbed.
+    ``directions``: None differences every parameter (the full Jacobian, one column at a
+    time); k differences each problem along k random directions instead, comparing J d with
+    the directional difference (each direction's entries scaled like a column's step, so a
+    direction is as sensitive as a column; cheap: 2 k IPOPT solves a problem, not 2 per
+    parameter). Entries whose active set changes within the step (or whose one-sided slopes
+    differ by more than 1e-4: a kink) are skipped. ``check_base(g)`` may assert on each base
+    solution's constraint values. ``constraint_params`` (count, k), the soft constraints'
+    parameters, are appended to each problem's p and not perturbed.
     """
+    rng = np.random.default_rng(seed)
     worst, compared, skipped = 0.0, 0, 0
     for i in range(J.shape[0]):
         hp = None if constraint_params is None else constraint_params[i]
@@ -239,20 +250,29 @@ def finite_difference_error(
         u_base, _, g, act = oracle.solve(p)
         if check_base is not None:
             check_base(g)
-        for j in range(J.shape[2]):  # J's columns: p without the appended hp
-            h = 1e-5 * max(1.0, abs(p[j]))
-            pp, pm = p.copy(), p.copy()
-            pp[j] += h
-            pm[j] -= h
-            up, _, _, act_p = oracle.solve(pp, u_base)
-            um, _, _, act_m = oracle.solve(pm, u_base)
-            forward, backward = (up[0] - u_base[0]) / h, (u_base[0] - um[0]) / h
+        n = J.shape[2]  # J's columns: p without the appended hp
+        if directions is None:
+            steps = [np.eye(len(p))[j] * 1e-5 * max(1.0, abs(p[j])) for j in range(n)]
+        else:
+            steps = []
+            for _ in range(directions):
+                z = rng.normal(size=n)
+                d = np.zeros(len(p))
+                d[:n] = z / np.linalg.norm(z) * 1e-5 * np.maximum(1.0, np.abs(p[:n]))
+                steps.append(d)
+        for step in steps:
+            h = float(np.linalg.norm(step[:n] / np.maximum(1.0, np.abs(p[:n])))) * 1e5
+            up, _, _, act_p = oracle.solve(p + step, u_base)
+            um, _, _, act_m = oracle.solve(p - step, u_base)
+            forward, backward = up[0] - u_base[0], u_base[0] - um[0]
             changed = not (np.array_equal(act, act_p) and np.array_equal(act, act_m))
-            if changed or np.abs(forward - backward).max() > 1e-4:
+            scale = float(np.abs(step).max()) / h  # the largest entry's step, as a column's
+            if changed or np.abs(forward - backward).max() / scale > 1e-4:
                 skipped += 1
                 continue
             compared += 1
-            worst = max(worst, np.abs(0.5 * (forward + backward) - J[i, :, j]).max())
+            slope = 0.5 * (forward + backward) / scale
+            worst = max(worst, np.abs(slope - J[i] @ step[:n] / scale).max())
     return worst, compared, skipped
 
 

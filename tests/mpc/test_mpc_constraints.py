@@ -14,6 +14,10 @@ CENTER = np.array([0.3, 0.0])
 RADIUS = 0.25
 
 
+FORMS = [pytest.param(None, marks=pytest.mark.slow, id="full"), pytest.param(4, id="directions")]
+"""Finite differences of every parameter (slow tier), or along 4 random directions a problem."""
+
+
 def _disk(x, u):
     return jnp.atleast_1d(RADIUS**2 - jnp.sum((x[:2] - jnp.asarray(CENTER, x.dtype)) ** 2))
 
@@ -78,8 +82,8 @@ def test_disk_avoidance_matches_ipopt():
     assert np.asarray(sol.converged).mean() >= 0.9
 
 
-@pytest.mark.slow
-def test_disk_avoidance_gradients_match_ipopt_finite_differences():
+@pytest.mark.parametrize("directions", FORMS)
+def test_disk_avoidance_gradients_match_ipopt_finite_differences(directions):
     ocp = _ocp()
     oracle = Oracle(ocp, rover_f, h_cs=_disk_cs)
     count = 2
@@ -91,6 +95,8 @@ def test_disk_avoidance_gradients_match_ipopt_finite_differences():
     def disk_binds(g):
         assert np.any(np.abs(g[4::5]) < 1e-6), "the disk should bind"
 
-    worst, compared, skipped = finite_difference_error(oracle, problems, J, disk_binds)
+    worst, compared, skipped = finite_difference_error(
+        oracle, problems, J, disk_binds, directions=directions
+    )
     assert skipped <= 0.1 * (compared + skipped)
     assert worst <= 1e-4, f"max |du0/dp - FD| = {worst:.3g}"

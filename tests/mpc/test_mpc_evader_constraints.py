@@ -16,6 +16,9 @@ from mpc_oracle import (
 from marlmpc.envs.pursuit_evasion.constraints import evader_barriers
 from marlmpc.policies.mpc_constraints import Separation
 
+FORMS = [pytest.param(None, marks=pytest.mark.slow, id="full"), pytest.param(4, id="directions")]
+"""Finite differences of every parameter (slow tier), or along 4 random directions a problem."""
+
 
 @pytest.fixture(scope="module")
 def evader():
@@ -84,8 +87,10 @@ def test_the_evader_constraints_match_ipopt_on_the_same_soft_problem(evader):
     assert worst <= 1e-4, f"u0 error {worst:.3g}"
 
 
-@pytest.mark.slow
-def test_gradients_through_the_evader_constraints_match_ipopt_finite_differences(evader):
+@pytest.mark.parametrize("directions", FORMS)
+def test_gradients_through_the_evader_constraints_match_ipopt_finite_differences(
+    evader, directions
+):
     from mpc_oracle import finite_difference_error, implicit_jacobian
 
     actor, oracle = evader
@@ -96,7 +101,9 @@ def test_gradients_through_the_evader_constraints_match_ipopt_finite_differences
     def count_binding(g):
         binding.append(oracle.last_slacks.max() > 1e-6 or bool(np.any(np.abs(g[0::7]) < 1e-6)))
 
-    worst, compared, skipped = finite_difference_error(oracle, problems, J, count_binding, mate)
+    worst, compared, skipped = finite_difference_error(
+        oracle, problems, J, count_binding, mate, directions=directions
+    )
     assert sum(binding) >= 2, f"the separation binds in {sum(binding)} of 4 problems"
-    assert compared >= 200 and skipped <= 0.1 * (compared + skipped)
+    assert compared >= (200 if directions is None else 14) and skipped <= 0.1 * (compared + skipped)
     assert worst <= 1e-4, f"max |du0/dp - FD| = {worst:.3g}"

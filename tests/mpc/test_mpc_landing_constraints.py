@@ -20,6 +20,10 @@ ROWS = 6  # per stage: sink, 4 tilt, funnel
 FUNNEL = 5
 
 
+FORMS = [pytest.param(None, marks=pytest.mark.slow, id="full"), pytest.param(4, id="directions")]
+"""Finite differences of every parameter (slow tier), or along 4 random directions a problem."""
+
+
 @pytest.fixture(scope="module")
 def drone():
     """(the constrained landing drone's actor, IPOPT on its soft NLP with CasADi rows)."""
@@ -89,8 +93,8 @@ def test_the_landing_constraints_match_ipopt_where_the_funnel_binds(drone):
     assert worst <= 1e-4, f"u0 error {worst:.3g}"
 
 
-@pytest.mark.slow
-def test_gradients_through_the_funnel_match_ipopt_finite_differences(drone):
+@pytest.mark.parametrize("directions", FORMS)
+def test_gradients_through_the_funnel_match_ipopt_finite_differences(drone, directions):
     from mpc_oracle import finite_difference_error, implicit_jacobian
 
     actor, oracle, cfg = drone
@@ -102,7 +106,9 @@ def test_gradients_through_the_funnel_match_ipopt_finite_differences(drone):
         funnel = g[FUNNEL::ROWS]
         binding.append(oracle.last_slacks.max() > 1e-6 or bool(np.any(np.abs(funnel) < 1e-6)))
 
-    worst, compared, skipped = finite_difference_error(oracle, problems, J, count_binding, pad)
+    worst, compared, skipped = finite_difference_error(
+        oracle, problems, J, count_binding, pad, directions=directions
+    )
     assert sum(binding) >= 2, f"the funnel binds in {sum(binding)} of 3 problems"
-    assert compared >= 150 and skipped <= 0.1 * (compared + skipped)
+    assert compared >= (150 if directions is None else 10) and skipped <= 0.1 * (compared + skipped)
     assert worst <= 1e-4, f"max |du0/dp - FD| = {worst:.3g}"

@@ -16,6 +16,10 @@ from marlmpc.mpc import OCP, LSCost, solve
 GAMMA = 0.5  # barrier decay per step: h(x_{k+1}) >= (1 - GAMMA) h(x_k)
 
 
+FORMS = [pytest.param(None, marks=pytest.mark.slow, id="full"), pytest.param(4, id="directions")]
+"""Finite differences of every parameter (slow tier), or along 4 random directions a problem."""
+
+
 def _barrier(x, p):
     return jnp.sum((x[:2] - p[:2]) ** 2) - p[2] ** 2
 
@@ -120,8 +124,8 @@ def test_an_unreachable_bound_is_violated_by_the_least_penalized_amount():
     assert np.all(sol.soft_violation > 0.5)
 
 
-@pytest.mark.slow
-def test_gradients_through_an_active_barrier_match_ipopt_finite_differences():
+@pytest.mark.parametrize("directions", FORMS)
+def test_gradients_through_an_active_barrier_match_ipopt_finite_differences(directions):
     ocp = _ocp()
     oracle = Oracle(ocp, rover_f, soft_cs=_cbf_cs)
     problems, hp = _problems(6, seed=5)
@@ -130,7 +134,9 @@ def test_gradients_through_an_active_barrier_match_ipopt_finite_differences():
     def barrier_binds(g):
         assert np.any(np.abs(g[4::5]) < 1e-6), "the barrier should bind"
 
-    worst, compared, skipped = finite_difference_error(oracle, problems, J, barrier_binds, hp)
+    worst, compared, skipped = finite_difference_error(
+        oracle, problems, J, barrier_binds, hp, directions=directions
+    )
     assert skipped <= 0.1 * (compared + skipped)
     assert worst <= 1e-4, f"max |du0/dp - FD| = {worst:.3g}"
 

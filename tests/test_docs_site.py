@@ -27,7 +27,6 @@ HAVE_MKDOCS = all(
 )
 
 
-@pytest.mark.slow
 @pytest.mark.skipif(
     not HAVE_MKDOCS, reason='mkdocs is not installed: pip install -e ".[docs]" (or ".[test]")'
 )

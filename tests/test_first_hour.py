@@ -42,9 +42,9 @@ def venv(tmp_path_factory) -> Path:
     pip = [sys.executable, "-m", "pip"]
     subprocess.run([*pip, "wheel", "--no-deps", "-q", "-w", str(wheels), str(ROOT)], check=True)
     wheel = next(wheels.glob("marlmpc-*.whl"))
-    subprocess.run(
-        [*pip, "install", "--no-deps", "-q", "--python", str(python), str(wheel)], check=True
-    )
+    # The venv's own interpreter runs pip (lent), so the package lands in the venv.
+    install = [str(python), "-m", "pip", "install", "--no-deps", "-q", str(wheel)]
+    subprocess.run(install, check=True, cwd=tmp)
     return env_dir / "bin"
 
 

@@ -60,7 +60,6 @@ def _marlmpc(site: Path, cwd: Path, *args: str, timeout: int = 900):
     )
 
 
-@pytest.mark.slow
 def test_an_installed_package_has_its_presets_and_policies(installed, tmp_path):
     import json
 

@@ -10,6 +10,10 @@ rule-of-three bound instead, 1 - 3 / n for n quoted episodes, so one lost episod
 not read as a regression. The robust landing policies are held to their transfer-world
 rate too (``marlmpc eval --transfer``; the constrained landing only to that one), the
 constrained evaders to their share of self-inflicted deaths.
+
+The default tier evaluates each policy once: the robust landing policies in the transfer
+world they were trained for; their nominal evaluation is in the slow tier (``pytest -m
+slow``), run before a policy ships.
 """
 
 import math
@@ -67,11 +71,14 @@ where both act; a second evaluation of the constrained solver would add about 3 
 to CI."""
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     "name",
     [
-        pytest.param(n, marks=[pytest.mark.optimized] * (n in OPTIMIZED))
+        pytest.param(
+            n,
+            marks=[pytest.mark.optimized] * (n in OPTIMIZED)
+            + [pytest.mark.slow] * (n in QUOTED_TRANSFER),
+        )
         for n in sorted(set(SHIPPED) - TRANSFER_ONLY)
     ],
 )
@@ -86,7 +93,6 @@ def test_shipped_policy_reaches_its_quoted_rate(name):
         assert share <= target + 3 * math.sqrt(target * (1 - target) / evaders), table
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(QUOTED_TRANSFER))
 def test_robust_policy_reaches_its_quoted_transfer_rate(name):
     key, level, _ = SHIPPED[name]

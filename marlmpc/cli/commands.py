@@ -14,6 +14,7 @@ from typing import Literal
 
 import tyro.conf
 
+from marlmpc.cli.checks import at_least as _at_least
 from marlmpc.cli.fly import fly
 
 
@@ -51,15 +52,6 @@ def _task(fn: Callable[..., object], *args: object):
         sys.exit(f"marlmpc: {e.args[0] if isinstance(e, NoEvaluation) else e}")
     except ValueError as e:
         sys.exit(f"marlmpc: {e}")
-
-
-def _at_least(command: str, **values: tuple[float | None, float]) -> None:
-    """Exit naming the first option below its minimum ({name: (value, minimum)}; a None
-    value passes), before anything loads or compiles."""
-    for name, (value, minimum) in values.items():
-        if value is not None and value < minimum:
-            flag = "--" + name.replace("_", "-")
-            sys.exit(f"marlmpc {command}: {flag} must be at least {minimum:g}, got {value:g}")
 
 
 def _pin(cpu: str) -> None:

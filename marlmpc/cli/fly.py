@@ -3,10 +3,13 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Literal
 
 import tyro.conf
+
+from marlmpc.cli.checks import at_least
 
 
 def fly(
@@ -58,6 +61,13 @@ def fly(
         rover_body: cflib: the rover's (landing pad's) rigid-body name.
         export_to: where a run or shipped policy is exported (default: a temporary folder).
     """
+    at_least(
+        "fly", episodes=(episodes, 1), seed=(seed, 0), level=(level, 1),
+        max_missed_deadlines=(max_missed_deadlines, 1), mocap_port=(mocap_port, 1),
+    )  # fmt: skip
+    for flag, value in (("--rate", rate), ("--lost-tracking-ms", lost_tracking_ms)):
+        if not value > 0:
+            sys.exit(f"marlmpc fly: {flag} must be positive, got {value:g}")
     from marlmpc.deploy.crazyflie import CflibMissing, LinkError, TrackingError
     from marlmpc.deploy.flight import fly_policy
     from marlmpc.deploy.loop import FlightAborted

@@ -113,7 +113,6 @@ def test_eval_transfer_runs_the_perturbed_world_and_says_so(run_dir, capsys):
         evaluate_run(run_dir, episodes=4, transfer="yes")
 
 
-@pytest.mark.slow
 def test_trajectories_and_bench_commands_write_their_files(run_dir, capsys):
     png = run_dir / "eval" / "traj.png"
     cli.main(["trajectories", str(run_dir), "--trials", "5", "--out", str(png)])
@@ -262,18 +261,18 @@ def test_render_writes_the_video_frames_and_a_still(tmp_path):
         render_episode(np.zeros((0, 1, 7)), 1, out)
 
 
-@pytest.mark.slow
-def test_render_command_renders_an_evaluation_episode(run_dir, capsys):
+def test_render_command_renders_an_evaluation_episode(run_dir, capsys, recwarn):
     _needs_gl()
     out = run_dir / "eval" / "ep.mp4"
     argv = ["render", str(run_dir), "--out", str(out), "--max-seconds", "0.1"]
     cli.main(argv + ["--every", "2", "--width", "128", "--height", "96"])
+    # The video encoder's subprocess is no fork of JAX's threads to warn about.
+    assert not [w for w in recwarn if "os.fork()" in str(w.message)]
     assert iio.imread(out).shape == (3, 96, 128, 3)  # steps 0, 2, 4 of the first 5
     assert out.with_suffix(".png").stat().st_size > 1_000
     assert "(3 frames)" in capsys.readouterr().out
 
 
-@pytest.mark.slow
 def test_report_gathers_tables_and_embedded_figures(run_dir, monkeypatch):
     from marlmpc.cli.tasks import run_report
     from marlmpc.viz import figures

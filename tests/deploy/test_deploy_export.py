@@ -39,8 +39,15 @@ def _record(run):
     return steps
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", EXPORTED)
+DEFAULT_TIER = {"pe_mlp_512x2", "pe_mpc_256x2", "landing_mpc"}
+"""Exported in the default tier: an MLP, a pursuit-evasion MPC and a landing MPC policy (the
+others, the same code paths with constraints, histories or an estimator, in the slow one)."""
+
+
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=[pytest.mark.slow] * (n not in DEFAULT_TIER)) for n in EXPORTED],
+)
 def test_exported_policy_acts_as_the_run(name, tmp_path):
     run = load_run(PRETRAINED / name)
     policy = load(export_run(run, tmp_path / name))

@@ -23,7 +23,6 @@ def check(out, level):
     assert np.nanmax(out["landing_error"]) < float(LEVELS.landing_zone_radius[level - 1])
 
 
-@pytest.mark.slow
 def test_scripted_controller_lands_on_the_still_rover_at_level_1(env):
     out = jax.tree.map(np.asarray, first_episode_outcomes(env, jax.random.key(0), level=1))
     assert out["landed"].mean() >= 0.95, {k: out[k].mean() for k in ("landed", "crashed")}

@@ -45,8 +45,7 @@ def first_outcomes(level: int, seed: int = 0) -> dict[str, float]:
     }
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("level", [1, 10])
+@pytest.mark.parametrize("level", [1, pytest.param(10, marks=pytest.mark.slow)])
 def test_hovering_evaders_win_as_often_as_in_the_published_env(level):
     # Measured (seeds 0, 1): level 1 0.715 / 0.76 (free 0.475), level 10 0.075 / 0.09.
     rates = first_outcomes(level)

@@ -63,7 +63,6 @@ def test_mpc_actor_model_stays_nominal_whatever_the_simulated_mass():
     assert ActorConfig().drone_mass == quadrotor.NOMINAL_MASS_KG == 0.0406
 
 
-@pytest.mark.slow
 def test_mass_sweep_of_a_run_fills_the_grid_and_writes_csv_and_json(tmp_path):
     config = override(
         TrainConfig(),

@@ -18,7 +18,6 @@ from marlmpc.mappo.trainer import MAPPO
 RETURN_THRESHOLD = 4.0
 
 
-@pytest.mark.slow
 @pytest.mark.optimized  # 202 s with XLA's optimizations off, 150 s on (cold, one loaded core)
 def test_mpc_actor_learns_the_toy_task():
     config = toy_config(

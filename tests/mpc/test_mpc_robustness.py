@@ -22,8 +22,9 @@ def _extreme(kind, count=128):
     return x0, yref, W, yref_N, W_N
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("dtype", ["float32", "float64"])
+@pytest.mark.parametrize(
+    "dtype", ["float32", pytest.param("float64", marks=pytest.mark.slow)]
+)  # float64: the slow tier
 @pytest.mark.parametrize("kind", sorted(MODELS))
 def test_no_nan_and_bounded(kind, dtype):
     ocp = MODELS[kind](horizon=2, dt=0.02)

@@ -63,8 +63,10 @@ def fly(
     """
     at_least(
         "fly", episodes=(episodes, 1), seed=(seed, 0), level=(level, 1),
-        max_missed_deadlines=(max_missed_deadlines, 1), mocap_port=(mocap_port, 1),
+        max_missed_deadlines=(max_missed_deadlines, 1), mocap_port=(mocap_port, 0),
     )  # fmt: skip
+    if mocap_port > 65535:
+        sys.exit(f"marlmpc fly: --mocap-port must be at most 65535, got {mocap_port}")
     for flag, value in (("--rate", rate), ("--lost-tracking-ms", lost_tracking_ms)):
         if not value > 0:
             sys.exit(f"marlmpc fly: {flag} must be positive, got {value:g}")

@@ -72,3 +72,43 @@ def test_the_compilation_cache_folder_is_the_users_and_overridable(monkeypatch, 
     assert compilation_cache_dir() == tmp_path / "mine"
     monkeypatch.setenv("MARLMPC_JAX_CACHE", "off")
     assert compilation_cache_dir() is None
+
+
+def test_train_refuses_an_existing_run_and_an_unusable_resume_before_compiling(capsys, tmp_path):
+    """The CLI halves of the slow end-to-end training test: an existing run directory is
+    refused (naming --force and --resume), a resume of an unusable checkpoint is one line."""
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "notes.txt").write_text("keep")
+    message = _exit_message(
+        capsys, ["train", "landing_mlp", "--runs", str(tmp_path), "--name", "x"]
+    )
+    assert "already exists" in message and "--force" in message and "--resume" in message
+    assert (tmp_path / "x" / "notes.txt").read_text() == "keep"
+    (tmp_path / "x" / "config.yaml").write_text(load_preset_text("landing_mlp"))
+    (tmp_path / "x" / "checkpoint.npz").write_text("not a checkpoint\n")
+    message = _exit_message(capsys, ["train", "--resume", str(tmp_path / "x")])
+    assert (
+        message.startswith("marlmpc train: cannot resume") and "not a marlmpc checkpoint" in message
+    )
+
+
+def test_train_takes_its_preset_from_a_config_file(tmp_path):
+    from pathlib import Path
+
+    from marlmpc.cli.app import _train_args
+    from marlmpc.mappo.presets import load_preset_file
+
+    preset = tmp_path / "my_landing.yaml"
+    preset.write_text("env: landing\nactor: {kind: mlp, hidden: [16]}\ntotal_world_steps: 4096\n")
+    args = _train_args(["--seed", "1", "--config", str(preset), "--force"])
+    assert args == ["my_landing", "--seed", "1", "--force"]
+    config = load_preset_file(Path(preset))
+    assert config.name == "my_landing" and config.actor.hidden == (16,)
+
+
+def load_preset_text(name: str) -> str:
+    import yaml
+
+    from marlmpc.mappo.config import to_dict
+
+    return yaml.safe_dump(to_dict(load_preset(name)))

@@ -246,7 +246,6 @@ def test_an_aborted_flight_exits_with_one_line_and_is_logged(
     assert log["start_s"].shape == (3,) and log["obs/drone"].shape == (3, 29)
 
 
-@pytest.mark.slow
 def test_sim_flies_pursuit_episodes_as_the_evaluation_does(tmp_path):
     artifact = export_run(PRETRAINED / "pe_mpc_256x2", tmp_path / "pe")
     summary = fly_policy(artifact, episodes=3, seed=0, realtime=False, log=tmp_path / "log")
@@ -537,7 +536,7 @@ def _card_copy(artifact, tmp_path, **changes):
     "kwargs, message",
     [
         ({"backend": "ros"}, "unknown backend 'ros'; backends: sim, cflib"),
-        ({"episodes": 0}, "episodes must be positive"),
+        ({"episodes": 0}, "--episodes must be at least 1, got 0"),
         ({"backend": "cflib", "episodes": 2}, "one episode per call"),
         ({"backend": "cflib", "transfer": True}, "simulated transfer world"),
         ({"backend": "cflib", "realtime": False}, "real time only"),

@@ -67,7 +67,6 @@ def test_progress_warns_once_when_the_linearization_error_stays_large(capsys):
     assert out.count("linearized MPC update has been off by") == 1, out
 
 
-@pytest.mark.slow
 def test_linearized_iteration_on_agents_of_different_action_sizes():
     """Landing: the drone's MPC has 4 controls, the rover's 3; both linearize, and the
     iteration logs its linearization error. The drone adapts its thrust gain

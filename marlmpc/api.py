@@ -87,7 +87,8 @@ def make(env: str, **overrides: Any):
         raise
     except (KeyError, TypeError, ValueError) as err:
         message = err.args[0] if err.args else str(err)
-        raise errors.InvalidArgument(f"make({env!r}): {message}") from None
+        kind = errors.UnknownName if isinstance(err, KeyError) else errors.InvalidArgument
+        raise kind(f"make({env!r}): {message}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -294,12 +295,12 @@ def train(
         try:
             config = override(config, overrides) if overrides else config
         except (KeyError, TypeError, ValueError) as err:
-            raise errors.InvalidArgument(_keyword_message(err)) from None
+            raise _config_error(err) from None
     elif isinstance(preset_or_config, str):
         try:
             config = load_preset(preset_or_config, overrides or None)
         except (KeyError, TypeError, ValueError) as err:
-            raise errors.InvalidArgument(_keyword_message(err)) from None
+            raise _config_error(err) from None
     else:
         raise errors.InvalidArgument(
             "preset_or_config must be a preset's name or a TrainConfig,"
@@ -345,6 +346,12 @@ def _keyword(path: str) -> str:
     """A config field path as a ``train`` keyword: ``ppo.lr`` -> ``ppo={'lr': ...}``."""
     head, _, rest = path.partition(".")
     return f"{head}={{{rest!r}: ...}}" if rest else path
+
+
+def _config_error(err: Exception) -> errors.InvalidArgument:
+    """A config error as ours: an unknown preset or field an UnknownName (a KeyError)."""
+    kind = errors.UnknownName if isinstance(err, KeyError) else errors.InvalidArgument
+    return kind(_keyword_message(err))
 
 
 def _keyword_message(err: Exception) -> str:

@@ -20,6 +20,13 @@ class InvalidArgument(MarlmpcError, ValueError):
     """An argument out of its range, of a name that is not known, or of the wrong type."""
 
 
+class UnknownName(InvalidArgument, KeyError):
+    """A name (env, preset, config field) that is not known; the message lists the known."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
 class RunExists(MarlmpcError, FileExistsError):
     """A run directory that would be overwritten."""
 

@@ -29,7 +29,6 @@ import hashlib
 import json
 import os
 import warnings
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,6 +43,7 @@ META = "checkpoint.json"
 PREVIOUS = "checkpoint.prev.npz"
 PREVIOUS_META = "checkpoint.prev.json"
 _META_ENTRY = "__meta__"
+_ZIP_MAGIC = b"PK\x03\x04"  # how every .npz (a zip archive) begins
 
 
 class CheckpointError(MarlmpcError, ValueError):
@@ -138,7 +138,12 @@ def _intact(path: Path) -> bool:
 def _read_file(path: Path) -> Saved:
     """Every leaf and the metadata of one checkpoint file; CheckpointError if not intact
     (a file that is no ``.npz`` archive at all is named as not a marlmpc checkpoint)."""
-    if not zipfile.is_zipfile(path):
+    try:
+        with open(path, "rb") as file:
+            head = file.read(4)
+    except OSError as err:
+        raise CheckpointError(f"{path} is unreadable: {err}") from err
+    if head != _ZIP_MAGIC:  # a truncated archive of ours still starts as one: corrupt
         raise CheckpointError(f"{path} is not a marlmpc checkpoint (not an .npz archive)")
     try:
         with open(path, "rb") as file, np.load(file, allow_pickle=False) as data:

@@ -1,6 +1,6 @@
 """Learning tests: MAPPO with the MPC actor improves a policy within a CPU budget.
 
-Calibration (2-core CPU shared with other jobs, 2026-12-13): on the toy task (three
+Calibration (2-core CPU shared with other jobs): on the toy task (three
 rover-model robots reaching a goal, one shared and one own actor), the MPC actor's mean
 episode return went from -0.3 (first iteration) to 7.5 after 20 iterations of 32 worlds x
 40 steps (~25 s after ~90 s of compilation). The test asserts a rise above 4.0 within 30
